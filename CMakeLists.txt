@@ -1,0 +1,30 @@
+cmake_minimum_required(VERSION 3.20)
+project(sinew VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# A pybind11 module with hidden visibility segfaults in openvdb::initialize() (DESIGN 8).
+set(CMAKE_CXX_VISIBILITY_PRESET default)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN OFF)
+
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(TBB REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(GDCM REQUIRED)
+# Blender 3.4 from Debian runs the system Python, not the python3 first on PATH.
+set(Python_EXECUTABLE /usr/bin/python3)
+find_package(Python 3.11 EXACT COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(pybind11 CONFIG REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+
+enable_testing()
+add_subdirectory(native)
+add_subdirectory(tests)
+add_subdirectory(addon)

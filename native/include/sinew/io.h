@@ -1,0 +1,43 @@
+#pragma once
+#include <sinew/volume.h>
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace sinew {
+
+// Reads any supported CT file or DICOM series folder, chosen by extension / folder.
+Volume read_volume(const std::string& path);
+
+Volume read_nrrd(const std::string& path);        // .nrrd, .nhdr (raw, gzip; detached data)
+
+// Headerless samples with the layout given explicitly.
+struct RawLayout {
+  std::array<std::int64_t, 3> dims{0, 0, 0};
+  ValueType type = ValueType::Int16;
+  bool big_endian = false;
+  std::int64_t header_bytes = 0;
+  Eigen::Vector3d spacing{1, 1, 1};
+  Eigen::Vector3d origin{0, 0, 0};
+};
+Volume read_raw(const std::string& path, const RawLayout& layout);
+
+// A float grid of a VDB file (the first float grid when grid is empty).
+Volume read_vdb(const std::string& path, const std::string& grid = "");
+
+// One named grid of a VDB file to write; values equal to `background` are left inactive.
+struct VdbGrid {
+  std::string name;
+  const Volume* volume;
+  float background = 0.0f;
+  bool fog = false;  // grid class fog volume (densities 0..1)
+};
+// Writes all grids with the volume's affine as their transform, atomically
+// (temp file then rename). Metadata strings go on the file.
+void write_vdb(const std::string& path, const std::vector<VdbGrid>& grids,
+               const std::map<std::string, std::string>& metadata = {});
+
+void write_nrrd(const std::string& path, const Volume& volume);  // float, gzip, atomic
+
+}  // namespace sinew

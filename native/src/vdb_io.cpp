@@ -1,0 +1,116 @@
+// OpenVDB reading and writing. The only translation unit that includes OpenVDB, because its
+// headers dominate compile time.
+#include "io_detail.h"
+
+#include <sinew/error.h>
+#include <sinew/io.h>
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Dense.h>
+
+#include <mutex>
+
+namespace sinew {
+
+namespace {
+
+void init_openvdb() {
+  static std::once_flag once;
+  std::call_once(once, [] { openvdb::initialize(); });
+}
+
+// Our affines act on column vectors; OpenVDB's matrices act on row vectors.
+openvdb::math::Transform::Ptr to_transform(const Eigen::Matrix4d& A) {
+  openvdb::math::Mat4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = A(c, r);
+  return openvdb::math::Transform::createLinearTransform(m);
+}
+
+}  // namespace
+
+void write_vdb(const std::string& path, const std::vector<VdbGrid>& grids,
+               const std::map<std::string, std::string>& metadata) {
+  init_openvdb();
+  if (grids.empty()) throw Error("write_vdb: no grids to write to " + path);
+  openvdb::GridPtrVec out;
+  for (const auto& g : grids) {
+    const Volume& v = *g.volume;
+    if (v.values.size() != v.voxel_count())
+      throw Error("write_vdb: grid '" + g.name + "' has values that disagree with its dims");
+    auto grid = openvdb::FloatGrid::create(g.background);
+    const openvdb::CoordBBox box(openvdb::Coord(0, 0, 0),
+                                 openvdb::Coord(int(v.dims[0] - 1), int(v.dims[1] - 1), int(v.dims[2] - 1)));
+    // OpenVDB's LayoutXYZ is x fastest, like our values.
+    openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, v.values.data());
+    // Voxels equal to the background stay inactive (tolerance 0).
+    openvdb::tools::copyFromDense(dense, grid->tree(), 0.0f);
+    grid->setTransform(to_transform(v.index_to_world));
+    grid->setName(g.name);
+    grid->setGridClass(g.fog ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
+    grid->pruneGrid();
+    out.push_back(grid);
+  }
+  openvdb::MetaMap meta;
+  for (const auto& [k, val] : metadata) meta.insertMeta(k, openvdb::StringMetadata(val));
+  detail::write_atomically(path, [&](const std::string& tmp) {
+    try {
+      openvdb::io::File file(tmp);
+      file.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+      file.write(out, meta);
+      file.close();
+    } catch (const openvdb::Exception& e) {
+      throw FileError(path, std::string("VDB write failed: ") + e.what());
+    }
+  });
+}
+
+Volume read_vdb(const std::string& path, const std::string& grid_name) {
+  init_openvdb();
+  detail::file_size(path);  // clear "file not found" before OpenVDB's own wording
+  openvdb::GridBase::Ptr base;
+  try {
+    openvdb::io::File file(path);
+    file.open(/*delayLoad=*/false);
+    if (grid_name.empty()) {
+      for (auto it = file.beginName(); it != file.endName(); ++it) {
+        auto g = file.readGrid(it.gridName());
+        if (g->isType<openvdb::FloatGrid>()) { base = g; break; }
+      }
+      if (!base) throw FileError(path, "holds no float grid");
+    } else {
+      if (!file.hasGrid(grid_name)) throw FileError(path, "has no grid named '" + grid_name + "'");
+      base = file.readGrid(grid_name);
+    }
+    file.close();
+  } catch (const openvdb::Exception& e) {
+    throw FileError(path, std::string("not a readable VDB file: ") + e.what());
+  }
+  auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
+  if (!grid) throw FileError(path, "grid '" + base->getName() + "' is not a float grid");
+  const auto map = grid->transform().baseMap();
+  if (!map->isLinear()) throw FileError(path, "grid '" + base->getName() + "' has a non-linear transform");
+  openvdb::CoordBBox box = grid->evalActiveVoxelBoundingBox();
+  if (box.empty()) throw FileError(path, "grid '" + base->getName() + "' has no active voxels");
+  Volume vol;
+  const auto dim = box.dim();
+  vol.dims = {dim.x(), dim.y(), dim.z()};
+  check_dims(path, vol.dims);
+  vol.values.assign(vol.voxel_count(), grid->background());
+  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, vol.values.data());
+  openvdb::tools::copyToDense(*grid, dense);
+  const openvdb::math::Mat4d m = map->getAffineMap()->getMat4();
+  Eigen::Matrix4d A;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) A(r, c) = m(c, r);
+  // Index (0,0,0) of the volume is the bounding box's min corner.
+  const Eigen::Vector4d shift(box.min().x(), box.min().y(), box.min().z(), 1.0);
+  A.col(3) = A * shift;
+  vol.index_to_world = A;
+  vol.original_type = ValueType::Float32;
+  vol.source = path;
+  if (auto u = grid->getMetadata<openvdb::StringMetadata>("units")) vol.units = u->value();
+  return vol;
+}
+
+}  // namespace sinew

@@ -1,0 +1,50 @@
+#include "test_util.h"
+
+#include <sinew/error.h>
+#include <sinew/io.h>
+
+#include <openvdb/openvdb.h>
+
+using namespace sinew;
+
+TEST(Vdb, WriteReadKeepsValuesAffineAndMetadata) {
+  const auto dir = sinew::test::scratch_dir();
+  Volume v({6, 5, 4}, -1024.0f);
+  v.values[v.index(1, 2, 3)] = 40.0f;
+  v.values[v.index(5, 4, 0)] = 700.0f;
+  v.index_to_world << 0.8, 0, 0, 121, 0, 0.8, 0, 198, 0, 0, 1.5, 150, 0, 0, 0, 1;
+  write_vdb(dir + "/ct.vdb", {{"ct", &v, -1024.0f, false}}, {{"source", "unit-test"}});
+
+  openvdb::initialize();
+  openvdb::io::File f(dir + "/ct.vdb");
+  f.open();
+  EXPECT_EQ(f.getMetadata()->metaValue<std::string>("source"), "unit-test");
+  auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid("ct"));
+  ASSERT_TRUE(grid);
+  EXPECT_EQ(grid->activeVoxelCount(), 2u);  // air is the inactive background
+  EXPECT_EQ(grid->tree().getValue(openvdb::Coord(1, 2, 3)), 40.0f);
+  const auto w = grid->indexToWorld(openvdb::Vec3d(1, 2, 3));
+  EXPECT_NEAR(w.x(), 121.8, 1e-9);
+  EXPECT_NEAR(w.y(), 199.6, 1e-9);
+  EXPECT_NEAR(w.z(), 154.5, 1e-9);
+  f.close();
+
+  Volume r = read_vdb(dir + "/ct.vdb", "ct");
+  // Read back to the active bounding box: (1..5, 2..4, 0..3).
+  EXPECT_EQ(r.dims, (std::array<std::int64_t, 3>{5, 3, 4}));
+  EXPECT_EQ(r.at(0, 0, 3), 40.0f);
+  EXPECT_EQ(r.at(4, 2, 0), 700.0f);
+  const Eigen::Vector4d p = r.index_to_world * Eigen::Vector4d(0, 0, 3, 1);
+  EXPECT_NEAR(p.x(), 121.8, 1e-9);
+  EXPECT_NEAR(p.z(), 154.5, 1e-9);
+}
+
+TEST(Vdb, BadFilesRaiseFileErrors) {
+  const auto dir = sinew::test::scratch_dir();
+  sinew::test::write_bytes(dir + "/junk.vdb", "this is not a vdb file at all");
+  EXPECT_THROW(read_vdb(dir + "/junk.vdb"), FileError);
+  EXPECT_THROW(read_vdb(dir + "/none.vdb"), FileError);
+  Volume v({2, 2, 2}, 1.0f);
+  write_vdb(dir + "/a.vdb", {{"ct", &v, 0.0f, false}});
+  EXPECT_THROW(read_vdb(dir + "/a.vdb", "nope"), FileError);
+}
