@@ -1,6 +1,7 @@
-// OpenVDB reading and writing. The only translation unit that includes OpenVDB, because its
-// headers dominate compile time.
+// OpenVDB reading and writing. OpenVDB headers dominate compile time, so only this file and
+// voxelize.cpp include them.
 #include "io_detail.h"
+#include "vdb_detail.h"
 
 #include <sinew/error.h>
 #include <sinew/io.h>
@@ -12,14 +13,13 @@
 
 namespace sinew {
 
-namespace {
+namespace detail {
 
 void init_openvdb() {
   static std::once_flag once;
   std::call_once(once, [] { openvdb::initialize(); });
 }
 
-// Our affines act on column vectors; OpenVDB's matrices act on row vectors.
 openvdb::math::Transform::Ptr to_transform(const Eigen::Matrix4d& A) {
   openvdb::math::Mat4d m;
   for (int r = 0; r < 4; ++r)
@@ -27,42 +27,50 @@ openvdb::math::Transform::Ptr to_transform(const Eigen::Matrix4d& A) {
   return openvdb::math::Transform::createLinearTransform(m);
 }
 
-}  // namespace
+openvdb::FloatGrid::Ptr dense_to_grid(const VdbGrid& g) {
+  const Volume& v = *g.volume;
+  if (v.values.size() != v.voxel_count())
+    throw Error("write_vdb: grid '" + g.name + "' has values that disagree with its dims");
+  auto grid = openvdb::FloatGrid::create(g.background);
+  const openvdb::CoordBBox box(openvdb::Coord(0, 0, 0),
+                               openvdb::Coord(int(v.dims[0] - 1), int(v.dims[1] - 1), int(v.dims[2] - 1)));
+  // OpenVDB's LayoutXYZ is x fastest, like our values.
+  openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, v.values.data());
+  // Voxels equal to the background stay inactive (tolerance 0).
+  openvdb::tools::copyFromDense(dense, grid->tree(), 0.0f);
+  grid->setTransform(to_transform(v.index_to_world));
+  grid->setName(g.name);
+  grid->setGridClass(g.fog ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
+  grid->pruneGrid();
+  return grid;
+}
+
+void write_grids(const std::string& path, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta) {
+  write_atomically(path, [&](const std::string& tmp) {
+    try {
+      openvdb::io::File file(tmp);
+      file.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+      file.write(grids, meta);
+      file.close();
+    } catch (const openvdb::Exception& e) {
+      throw FileError(path, std::string("VDB write failed: ") + e.what());
+    }
+  });
+}
+
+}  // namespace detail
+
+using detail::init_openvdb;
 
 void write_vdb(const std::string& path, const std::vector<VdbGrid>& grids,
                const std::map<std::string, std::string>& metadata) {
   init_openvdb();
   if (grids.empty()) throw Error("write_vdb: no grids to write to " + path);
   openvdb::GridPtrVec out;
-  for (const auto& g : grids) {
-    const Volume& v = *g.volume;
-    if (v.values.size() != v.voxel_count())
-      throw Error("write_vdb: grid '" + g.name + "' has values that disagree with its dims");
-    auto grid = openvdb::FloatGrid::create(g.background);
-    const openvdb::CoordBBox box(openvdb::Coord(0, 0, 0),
-                                 openvdb::Coord(int(v.dims[0] - 1), int(v.dims[1] - 1), int(v.dims[2] - 1)));
-    // OpenVDB's LayoutXYZ is x fastest, like our values.
-    openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, v.values.data());
-    // Voxels equal to the background stay inactive (tolerance 0).
-    openvdb::tools::copyFromDense(dense, grid->tree(), 0.0f);
-    grid->setTransform(to_transform(v.index_to_world));
-    grid->setName(g.name);
-    grid->setGridClass(g.fog ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
-    grid->pruneGrid();
-    out.push_back(grid);
-  }
+  for (const auto& g : grids) out.push_back(detail::dense_to_grid(g));
   openvdb::MetaMap meta;
   for (const auto& [k, val] : metadata) meta.insertMeta(k, openvdb::StringMetadata(val));
-  detail::write_atomically(path, [&](const std::string& tmp) {
-    try {
-      openvdb::io::File file(tmp);
-      file.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
-      file.write(out, meta);
-      file.close();
-    } catch (const openvdb::Exception& e) {
-      throw FileError(path, std::string("VDB write failed: ") + e.what());
-    }
-  });
+  detail::write_grids(path, out, meta);
 }
 
 Volume read_vdb(const std::string& path, const std::string& grid_name) {

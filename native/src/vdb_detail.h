@@ -1,0 +1,19 @@
+#pragma once
+// OpenVDB helpers shared by the VDB writers (vdb_io.cpp, voxelize.cpp); not public API.
+#include <sinew/io.h>
+
+#include <openvdb/openvdb.h>
+
+#include <string>
+
+namespace sinew::detail {
+
+void init_openvdb();
+// Our affines act on column vectors; OpenVDB's matrices act on row vectors.
+openvdb::math::Transform::Ptr to_transform(const Eigen::Matrix4d& index_to_world);
+// A float grid from a dense volume; voxels equal to the background stay inactive.
+openvdb::FloatGrid::Ptr dense_to_grid(const VdbGrid& g);
+// Writes the grids and metadata to `path` atomically (Blosc, active-mask compression).
+void write_grids(const std::string& path, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta);
+
+}  // namespace sinew::detail
