@@ -71,13 +71,14 @@ bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& o
     res.safe_half_width.push_back(w);
     return true;
   }
-  // Largest radius fraction whose whole half cross-section stays allowed.
+  // Largest radius fraction whose whole half cross-section stays allowed, less one step
+  // because paths between the sampled angles may round to other voxels.
   const int radial = std::max(2, int(std::ceil(r_max / step)));
   double safe = 1.0;
   for (int k = 0; k <= angles; ++k)
     for (int s = 0; s <= radial && double(s) / radial < safe; ++s)
       if (!ok(L.at(point(double(s) / radial, k)))) {
-        safe = std::max(0.0, double(s - 1) / radial);
+        safe = std::max(0.0, double(s - 2) / radial);
         break;
       }
   res.ok = false;

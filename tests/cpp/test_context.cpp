@@ -1,0 +1,244 @@
+#include "muscle_fixture.h"
+#include "test_util.h"
+
+#include <sinew/context.h>
+#include <sinew/error.h>
+#include <sinew/io.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+
+#include <algorithm>
+#include <cmath>
+
+using namespace sinew;
+
+namespace {
+
+constexpr int kSkin = 1, kMuscle = 2, kBone = 3, kFat = 4;
+
+int label_at(const Volume& v, const Eigen::Vector3d& p) {
+  const Eigen::Vector4d x = v.index_to_world.inverse() * Eigen::Vector4d(p.x(), p.y(), p.z(), 1.0);
+  const std::int64_t i = std::llround(x.x()), j = std::llround(x.y()), k = std::llround(x.z());
+  if (i < 0 || j < 0 || k < 0 || i >= v.dims[0] || j >= v.dims[1] || k >= v.dims[2]) return -1;
+  return int(v.at(i, j, k));
+}
+
+// Muscle cylinder of radius 25 about (30, 30, z); a bone rod of radius 5 at (bone_x, 30) for
+// z in 40..80.
+Volume cylinder_mask(double bone_x) {
+  Volume v({60, 60, 120}, 0.0f);
+  for (std::int64_t k = 0; k < 120; ++k)
+    for (std::int64_t j = 0; j < 60; ++j)
+      for (std::int64_t i = 0; i < 60; ++i) {
+        float id = std::hypot(i - 30.0, j - 30.0) < 25 ? kMuscle : 0;
+        if (std::hypot(i - bone_x, j - 30.0) < 5 && k >= 40 && k <= 80) id = kBone;
+        v.values[v.index(i, j, k)] = id;
+      }
+  return v;
+}
+
+}  // namespace
+
+TEST(Penetration, MuscleInsideItsRegionPassesOnePushedIntoBoneFails) {
+  // The spindle's +x side reaches x = 45 at mid-height.
+  MuscleSpec m = test::spindle(50, 41, Eigen::Vector3d(30, 30, 10));
+  const MuscleShape sh = build_shape(m);
+  const Volume clear = cylinder_mask(70.0);  // rod outside the muscle cylinder
+  const PenetrationResult ok = check_muscle_penetration(m, sh, clear, {kMuscle});
+  EXPECT_TRUE(ok.ok);
+  EXPECT_TRUE(ok.colliding_stations.empty());
+  EXPECT_TRUE(ok.message.empty());
+  for (int i = 0; i < sh.stations(); ++i) EXPECT_DOUBLE_EQ(ok.safe_half_width[i], sh.half_width[i]);
+
+  const Volume bone = cylinder_mask(48.0);
+  const PenetrationResult bad = check_muscle_penetration(m, sh, bone, {kMuscle});
+  EXPECT_FALSE(bad.ok);
+  ASSERT_FALSE(bad.colliding_stations.empty());
+  for (std::size_t c = 0; c < bad.colliding_stations.size(); ++c) {
+    const int i = bad.colliding_stations[c];
+    EXPECT_GE(sh.axis[i].z(), 38.0);
+    EXPECT_LE(sh.axis[i].z(), 82.0);
+    EXPECT_EQ(bad.hit_labels[c], kBone);
+    EXPECT_EQ(label_at(bone, bad.hit_points[c]), kBone);
+    EXPECT_LT(bad.safe_half_width[i], sh.half_width[i]);
+    EXPECT_GT(bad.safe_half_width[i], 5.0);  // the rod's near face is at x = 43
+  }
+  EXPECT_NE(bad.message.find("station " + std::to_string(bad.colliding_stations.front())), std::string::npos);
+  // Stations away from the rod are not reported.
+  EXPECT_EQ(std::count(bad.colliding_stations.begin(), bad.colliding_stations.end(), 0), 0);
+}
+
+TEST(Penetration, ControlPointCheckCoversItsSupportAndTheSafeRadiusIsSafe) {
+  MuscleSpec m = test::spindle(50, 81, Eigen::Vector3d(30, 30, 10));
+  const MuscleShape sh = build_shape(m);
+  const Volume bone = cylinder_mask(48.0);
+  // Side b is at -x, far from the rod.
+  const int n = int(m.contour_a.curve.control_points().size());
+  for (int c = 0; c < n; ++c) EXPECT_TRUE(check_penetration(m, sh, bone, {kMuscle}, 1, c).ok) << c;
+  const PenetrationResult end = check_penetration(m, sh, bone, {kMuscle}, 0, 0);
+  EXPECT_TRUE(end.ok);
+  const auto [lo, hi] = m.contour_a.curve.support(0);
+  for (int i : end.stations) EXPECT_TRUE(sh.param_a[i] >= lo && sh.param_a[i] <= hi);
+  EXPECT_LT(end.stations.size(), std::size_t(sh.stations()));
+  const PenetrationResult mid = check_penetration(m, sh, bone, {kMuscle}, 0, n / 2);
+  ASSERT_FALSE(mid.ok);
+  // Shrinking a colliding station to its safe half-width clears its whole half section.
+  for (std::size_t s = 0; s < mid.stations.size(); ++s) {
+    const int i = mid.stations[s];
+    const double f = mid.safe_half_width[s] / sh.half_width[i];
+    for (int k = 0; k <= 64; ++k)
+      for (double r : {0.5 * f, f})
+        EXPECT_EQ(label_at(bone, sh.cross_section_point(i, r, -0.5 * M_PI + M_PI * k / 64)), kMuscle);
+  }
+  EXPECT_THROW(check_penetration(m, sh, bone, {kMuscle}, 0, n), Error);
+  EXPECT_THROW(check_penetration(m, sh, bone, {}, 0, 0), Error);
+}
+
+TEST(Penetration, MuscleOutsideTheVolumeIsAnError) {
+  const Volume v = cylinder_mask(70.0);
+  MuscleSpec m = test::spindle(10, 21, Eigen::Vector3d(30, 30, 10));
+  EXPECT_NO_THROW(check_inside_volume(m.name, build_shape(m), v));
+  m = translated(m, Eigen::Vector3d(0, 0, 50));  // reaches z = 160 > 119
+  try {
+    check_inside_volume(m.name, build_shape(m), v);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("outside the volume"), std::string::npos);
+  }
+  // Outside counts as a collision in the check itself.
+  EXPECT_FALSE(check_muscle_penetration(m, build_shape(m), v, {kMuscle}).ok);
+}
+
+TEST(RegionContext, PrincipalAxesBoxPlaneAndRoomOfAnEllipsoid) {
+  Volume v({100, 100, 100}, 0.0f);
+  v.index_to_world.block<3, 1>(0, 3) = Eigen::Vector3d(-50, -50, -50);  // centre voxel at the origin
+  const Eigen::Matrix3d R = (Eigen::AngleAxisd(0.5, Eigen::Vector3d(0, 1, 0)) *
+                             Eigen::AngleAxisd(0.3, Eigen::Vector3d(0, 0, 1))).toRotationMatrix();
+  const Eigen::Vector3d c(3, -2, 1), semi(30, 12, 6);
+  for (std::int64_t k = 0; k < 100; ++k)
+    for (std::int64_t j = 0; j < 100; ++j)
+      for (std::int64_t i = 0; i < 100; ++i) {
+        const Eigen::Vector3d p = Eigen::Vector3d(i, j, k) - Eigen::Vector3d(50, 50, 50);
+        const Eigen::Vector3d q = R.transpose() * (p - c);
+        float id = 0;
+        if ((q.array() / semi.array()).matrix().squaredNorm() <= 1.0) id = kMuscle;
+        if ((q - Eigen::Vector3d(40, 0, 0)).norm() <= 4) id = kBone;
+        if (std::abs((p - c).norm() - 45.5) <= 0.5) id = kSkin;
+        if ((p - Eigen::Vector3d(-40, 38, 38)).norm() < 5) id = kMuscle;  // another, disconnected muscle
+        v.values[v.index(i, j, k)] = id;
+      }
+  const RegionContext ctx = region_context(v, kMuscle, c + Eigen::Vector3d(1, 1, 0), kBone, kSkin);
+  const double volume = 4.0 / 3.0 * M_PI * semi.prod();
+  EXPECT_NEAR(double(ctx.voxel_count), volume, 0.03 * volume);
+  EXPECT_LT((ctx.centroid - c).norm(), 0.1);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_GT(std::abs(ctx.axes.col(a).dot(R.col(a))), 0.999) << a;
+    EXPECT_NEAR(ctx.spread[a], semi[a] / std::sqrt(5.0), 0.05 * semi[a]);  // a solid ellipsoid's deviation
+    EXPECT_NEAR(ctx.box_max[a], semi[a], 1.0);
+    EXPECT_NEAR(ctx.box_min[a], -semi[a], 1.0);
+  }
+  EXPECT_NEAR(ctx.axes.determinant(), 1.0, 1e-9);
+  EXPECT_GE(ctx.axes.col(0).z(), 0.0);  // long axis up the volume's z
+  EXPECT_LT((ctx.plane.origin - ctx.centroid).norm(), 1e-12);
+  EXPECT_LT((ctx.plane.u - ctx.axes.col(0)).norm(), 1e-12);
+  EXPECT_LT((ctx.plane.v - ctx.axes.col(1)).norm(), 1e-12);
+  ctx.plane.validate();
+  // The bone sits 36..44 along the long axis on one side; skin is 45 away all round.
+  const int bone_side = R.col(0).dot(ctx.axes.col(0)) > 0 ? 0 : 1;
+  EXPECT_NEAR(ctx.bone_distance[bone_side], 36.0, 1.0);
+  EXPECT_EQ(ctx.bone_distance[1 - bone_side], -1.0);
+  for (int d = 2; d < 6; ++d) EXPECT_EQ(ctx.bone_distance[d], -1.0);
+  for (int d = 0; d < 6; ++d) EXPECT_NEAR(ctx.skin_distance[d], 45.0, 1.0) << d;
+
+  EXPECT_THROW(region_context(v, kMuscle, Eigen::Vector3d(-45, 45, -45), kBone, kSkin), Error);
+}
+
+namespace {
+
+// A label volume from the real leg CT by Hounsfield thresholds (a stand-in for the classifier):
+// air < -500, fat up to -30, muscle up to 150, bone above 200, skin the body's outer voxels.
+Volume leg_labels(const Volume& ct) {
+  Volume lab(ct.dims, 0.0f);
+  lab.index_to_world = ct.index_to_world;
+  for (std::size_t n = 0; n < ct.values.size(); ++n) {
+    const float hu = ct.values[n];
+    lab.values[n] = hu < -500 ? 0 : hu < -30 ? kFat : hu <= 150 ? kMuscle : hu > 200 ? kBone : kFat;
+  }
+  const auto& d = ct.dims;
+  std::vector<float> out = lab.values;
+  for (std::int64_t k = 1; k + 1 < d[2]; ++k)
+    for (std::int64_t j = 1; j + 1 < d[1]; ++j)
+      for (std::int64_t i = 1; i + 1 < d[0]; ++i) {
+        if (lab.at(i, j, k) == 0) continue;
+        if (lab.at(i - 1, j, k) == 0 || lab.at(i + 1, j, k) == 0 || lab.at(i, j - 1, k) == 0 ||
+            lab.at(i, j + 1, k) == 0)
+          out[lab.index(i, j, k)] = kSkin;
+      }
+  lab.values = out;
+  return lab;
+}
+
+// True when every voxel in the box about (i, j, k) has the label.
+bool box_is(const Volume& v, std::int64_t i, std::int64_t j, std::int64_t k, int r, int rz, int id) {
+  for (std::int64_t z = k - rz; z <= k + rz; ++z)
+    for (std::int64_t y = j - r; y <= j + r; ++y)
+      for (std::int64_t x = i - r; x <= i + r; ++x)
+        if (x < 0 || y < 0 || z < 0 || x >= v.dims[0] || y >= v.dims[1] || z >= v.dims[2] || v.at(x, y, z) != id)
+          return false;
+  return true;
+}
+
+}  // namespace
+
+TEST(LegCt, ContextAndPenetrationOnAThresholdedLabelVolume) {
+  const Volume ct = read_volume(test::shared_data("vhf_lower_limb/vhf_leg_right_1mm.nhdr"));
+  const Volume lab = leg_labels(ct);
+  // A spot deep in the calf: the first voxel (scanning slice 250) inside a box of muscle.
+  std::int64_t pi = -1, pj = -1, pk = -1;
+  for (std::int64_t k = 250; k < 300 && pi < 0; k += 5)
+    for (std::int64_t j = 0; j < ct.dims[1] && pi < 0; ++j)
+      for (std::int64_t i = 0; i < ct.dims[0] && pi < 0; ++i)
+        if (box_is(lab, i, j, k, 4, 12, kMuscle)) pi = i, pj = j, pk = k;
+  ASSERT_GE(pi, 0) << "no muscle box in the thresholded leg";
+  const Eigen::Vector3d p = (ct.index_to_world * Eigen::Vector4d(double(pi), double(pj), double(pk), 1)).head<3>();
+
+  const RegionContext ctx = region_context(lab, kMuscle, p, kBone, kSkin);
+  EXPECT_GT(ctx.voxel_count, 20000);
+  EXPECT_GT(std::abs(ctx.axes.col(0).z()), 0.9);  // the calf muscles run along the leg
+  EXPECT_GT(ctx.spread[0], ctx.spread[1]);
+  int skin_found = 0, bone_found = 0;
+  for (int d = 0; d < 6; ++d) {
+    skin_found += ctx.skin_distance[d] > 0;
+    bone_found += ctx.bone_distance[d] >= 0;
+  }
+  EXPECT_GE(skin_found, 3);  // across the leg the skin encloses the muscles
+  EXPECT_GE(bone_found, 1);
+
+  // A thin muscle (half-width 3 mm, 20 mm long) inside the all-muscle box passes ...
+  const SlicingPlane plane{p - Eigen::Vector3d(0, 0, 10), Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 0, 0)};
+  auto side = [&](double s) {
+    std::vector<Eigen::Vector3d> pts;
+    for (int k = 0; k < 20; ++k) pts.push_back(plane.to_world(Eigen::Vector2d(20.0 * k / 19, s * 3.0)));
+    return pts;
+  };
+  MuscleSpec m = muscle_from_strokes("calf", plane, {side(1), side(-1)});
+  m.stations = 21;
+  const MuscleShape sh = build_shape(m);
+  check_inside_volume(m.name, sh, lab);
+  EXPECT_TRUE(check_muscle_penetration(m, sh, lab, {kMuscle}).ok);
+
+  // ... and the same muscle moved onto the tibia fails, naming bone.
+  std::int64_t bi = -1, bj = -1;
+  for (std::int64_t j = 0; j < ct.dims[1] && bi < 0; ++j)
+    for (std::int64_t i = 0; i < ct.dims[0] && bi < 0; ++i)
+      if (box_is(lab, i, j, pk, 1, 10, kBone)) bi = i, bj = j;
+  ASSERT_GE(bi, 0) << "no bone in slice " << pk;
+  const Eigen::Vector3d b = (ct.index_to_world * Eigen::Vector4d(double(bi), double(bj), double(pk), 1)).head<3>();
+  const MuscleSpec pushed = translated(m, b - p);
+  const PenetrationResult r = check_muscle_penetration(pushed, build_shape(pushed), lab, {kMuscle});
+  EXPECT_FALSE(r.ok);
+  EXPECT_GT(r.colliding_stations.size(), 10u);
+  EXPECT_GT(std::count(r.hit_labels.begin(), r.hit_labels.end(), kBone), 0);
+  EXPECT_NE(r.message.find("calf"), std::string::npos);
+}
