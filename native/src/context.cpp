@@ -23,13 +23,14 @@ class LabelLookup {
   Eigen::Vector3d index_of(const Eigen::Vector3d& p) const {
     return to_index_.topLeftCorner<3, 3>() * p + to_index_.block<3, 1>(0, 3);
   }
-  // Region id at p; -1 outside the volume.
-  int at(const Eigen::Vector3d& p) const {
-    const Eigen::Vector3d x = index_of(p);
-    const std::int64_t i = std::llround(x.x()), j = std::llround(x.y()), k = std::llround(x.z());
-    if (i < 0 || j < 0 || k < 0 || i >= v_.dims[0] || j >= v_.dims[1] || k >= v_.dims[2]) return -1;
-    return int(std::lround(v_.values[v_.index(i, j, k)]));
+  // Region id at index coordinates x (nearest voxel); -1 outside the volume.
+  int at_index(const Eigen::Vector3d& x) const {
+    const double fx = std::floor(x.x() + 0.5), fy = std::floor(x.y() + 0.5), fz = std::floor(x.z() + 0.5);
+    if (!(fx >= 0 && fy >= 0 && fz >= 0 && fx < v_.dims[0] && fy < v_.dims[1] && fz < v_.dims[2])) return -1;
+    return int(std::lround(v_.values[v_.index(std::int64_t(fx), std::int64_t(fy), std::int64_t(fz))]));
   }
+  int at(const Eigen::Vector3d& p) const { return at_index(index_of(p)); }
+  Eigen::Vector3d index_dir(const Eigen::Vector3d& d) const { return to_index_.topLeftCorner<3, 3>() * d; }
   double min_spacing() const { return v_.spacing().minCoeff(); }
 
  private:
@@ -60,27 +61,46 @@ bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& o
   const double r_max = std::max(w, d);
   const int angles = std::max(8, int(std::ceil(M_PI * r_max / step)));
   const double a0 = side > 0 ? -0.5 * M_PI : 0.5 * M_PI;
+  // Work in index coordinates with the angles' cosines and sines tabled: the radial search
+  // below looks up thousands of points per station.
+  const Eigen::Vector3d c = L.index_of(sh.axis[i]), nw = L.index_dir(w * sh.normal[i]),
+                        bd = L.index_dir(d * sh.binormal[i]);
+  thread_local std::vector<Eigen::Vector3d> dirs;
+  dirs.resize(angles + 1);
+  for (int k = 0; k <= angles; ++k) {
+    const double a = a0 + M_PI * k / angles;
+    dirs[k] = std::cos(a) * nw + std::sin(a) * bd;
+  }
+  auto index_point = [&](double r, int k) { return Eigen::Vector3d(c + r * dirs[k]); };
   auto point = [&](double r, int k) { return sh.cross_section_point(i, r, a0 + M_PI * k / angles); };
   res.stations.push_back(i);
   int hit_k = -1, hit_label = 0;
   for (int k = 0; k <= angles && hit_k < 0; ++k) {
-    const int id = L.at(point(1.0, k));
+    const int id = L.at_index(index_point(1.0, k));
     if (!ok(id)) hit_k = k, hit_label = id;
   }
   if (hit_k < 0) {
     res.safe_half_width.push_back(w);
     return true;
   }
-  // Largest radius fraction whose whole half cross-section stays allowed, less one step
-  // because paths between the sampled angles may round to other voxels.
+  // Shrink the path inwards, half a voxel at a time, until it is clear at two successive
+  // radii (a margin for the paths between sampled angles); report the inner one.
   const int radial = std::max(2, int(std::ceil(r_max / step)));
-  double safe = 1.0;
-  for (int k = 0; k <= angles; ++k)
-    for (int s = 0; s <= radial && double(s) / radial < safe; ++s)
-      if (!ok(L.at(point(double(s) / radial, k)))) {
-        safe = std::max(0.0, double(s - 2) / radial);
-        break;
-      }
+  auto ring_clear = [&](int s) {
+    for (int k = 0; k <= angles; ++k)
+      if (!ok(L.at_index(index_point(double(s) / radial, k)))) return false;
+    return true;
+  };
+  double safe = 0.0;
+  bool outer_clear = false;
+  for (int s = radial - 1; s >= 0; --s) {
+    const bool clear = ring_clear(s);
+    if (clear && outer_clear) {
+      safe = double(s) / radial;
+      break;
+    }
+    outer_clear = clear;
+  }
   res.ok = false;
   res.colliding_stations.push_back(i);
   res.hit_points.push_back(point(1.0, hit_k));

@@ -31,6 +31,7 @@ constexpr int kLeaf = openvdb::FloatTree::LeafNodeType::DIM;  // 8
 struct Segment {
   Eigen::Vector3d p0, d;  // world start and start-to-end vector
   double inv_len2;
+  openvdb::Vec3s unit;  // world unit tangent
   std::array<int, 3> lo, hi;  // index-space box of the voxels it can reach, clipped
   std::uint32_t id;
   bool tendon;
@@ -111,7 +112,10 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
         s.p0 = p;
         s.d = q - p;
         const double l2 = s.d.squaredNorm();
-        s.inv_len2 = l2 > 0 ? 1.0 / l2 : 0.0;
+        if (l2 == 0.0) continue;  // coincident stations: no direction to record
+        s.inv_len2 = 1.0 / l2;
+        const Eigen::Vector3d u = s.d / std::sqrt(l2);
+        s.unit = openvdb::Vec3s(float(u.x()), float(u.y()), float(u.z()));
         const Eigen::Vector3d a = Linv * (p - t0), c = Linv * (q - t0);
         bool inside = true;
         for (int k = 0; k < 3; ++k) {
@@ -169,24 +173,33 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
     sc.d2.assign(V, r2);
     sc.tendon_d2.assign(V, r2);
     sc.seg.assign(V, kNone);
+    float* __restrict d2 = sc.d2.data();
+    float* __restrict td2 = sc.tendon_d2.data();
+    std::uint32_t* __restrict seg = sc.seg.data();
+    const float cx = float(L(0, 0)), cy = float(L(1, 0)), cz = float(L(2, 0));
+    // A brick's segments come in increasing id, so a strict minimum keeps the lowest id on ties.
     for (std::uint32_t o = start[b]; o < start[b + 1]; ++o) {
       const Segment& s = segs[order[o]];
       const int x0 = std::max(s.lo[0], ox), x1 = std::min(s.hi[0], ox + kBrick - 1);
       const int y0 = std::max(s.lo[1], oy), y1 = std::min(s.hi[1], oy + kBrick - 1);
       const int z0 = std::max(s.lo[2], oz), z1 = std::min(s.hi[2], oz + kBrick - 1);
+      const float dx = float(s.d.x()), dy = float(s.d.y()), dz = float(s.d.z()), il = float(s.inv_len2);
       for (int z = z0; z <= z1; ++z)
         for (int y = y0; y <= y1; ++y) {
-          Eigen::Vector3d w = L * Eigen::Vector3d(x0, y, z) + t0 - s.p0;  // voxel minus segment start
-          const Eigen::Vector3d step = L.col(0);
-          std::size_t cell = std::size_t(((z - oz) * kBrick + (y - oy)) * kBrick + (x0 - ox));
-          for (int x = x0; x <= x1; ++x, ++cell, w += step) {
-            const double t = std::clamp(w.dot(s.d) * s.inv_len2, 0.0, 1.0);
-            const float dist2 = float((w - t * s.d).squaredNorm());
-            if (dist2 < sc.d2[cell] || (dist2 == sc.d2[cell] && sc.seg[cell] != kNone && s.id < sc.seg[cell])) {
-              sc.d2[cell] = dist2;
-              sc.seg[cell] = s.id;
-            }
-            if (s.tendon && dist2 < sc.tendon_d2[cell]) sc.tendon_d2[cell] = dist2;
+          // Voxel minus segment start, in world units, at the row's first voxel.
+          const Eigen::Vector3d w = L * Eigen::Vector3d(x0, y, z) + t0 - s.p0;
+          const float bx = float(w.x()), by = float(w.y()), bz = float(w.z());
+          const std::size_t row = std::size_t(((z - oz) * kBrick + (y - oy)) * kBrick + (x0 - ox));
+          const int len = x1 - x0 + 1;
+          for (int x = 0; x < len; ++x) {
+            const float wx = bx + x * cx, wy = by + x * cy, wz = bz + x * cz;
+            const float t = std::min(std::max((wx * dx + wy * dy + wz * dz) * il, 0.0f), 1.0f);
+            const float ex = wx - t * dx, ey = wy - t * dy, ez = wz - t * dz;
+            const float dist2 = ex * ex + ey * ey + ez * ez;
+            const bool nearer = dist2 < d2[row + x];
+            d2[row + x] = nearer ? dist2 : d2[row + x];
+            seg[row + x] = nearer ? s.id : seg[row + x];
+            if (s.tendon) td2[row + x] = std::min(td2[row + x], dist2);
           }
         }
     }
@@ -206,18 +219,17 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
                     std::size_t(((lz * kLeaf + z) * kBrick + ly * kLeaf + y) * kBrick + lx * kLeaf + x);
                 const openvdb::Coord ijk = origin.offsetBy(x, y, z);
                 const openvdb::Index off = FloatLeaf::coordToOffset(ijk);
-                if (sc.seg[cell] != kNone) {
+                if (seg[cell] != kNone) {
                   if (!m) {
                     m = new FloatLeaf(origin, 0.0f, false);
                     d = new VecLeaf(origin, openvdb::Vec3s(0.0f), false);
                   }
-                  m->setValueOn(off, float(std::exp(-double(sc.d2[cell]) * inv2s2)));
-                  const Eigen::Vector3d u = segs[sc.seg[cell]].d.normalized();
-                  d->setValueOn(off, openvdb::Vec3s(float(u.x()), float(u.y()), float(u.z())));
+                  m->setValueOn(off, float(std::exp(-double(d2[cell]) * inv2s2)));
+                  d->setValueOn(off, segs[seg[cell]].unit);
                 }
-                if (sc.tendon_d2[cell] < r2) {
+                if (td2[cell] < r2) {
                   if (!t) t = new FloatLeaf(origin, 0.0f, false);
-                  t->setValueOn(off, float(std::exp(-double(sc.tendon_d2[cell]) * inv2s2)));
+                  t->setValueOn(off, float(std::exp(-double(td2[cell]) * inv2s2)));
                 }
               }
           if (m) bo.muscle.push_back(m), bo.dir.push_back(d);

@@ -21,8 +21,8 @@ struct PenetrationResult {
   std::vector<int> colliding_stations;
   std::vector<Eigen::Vector3d> hit_points;  // first offending voxel centre per colliding station
   std::vector<int> hit_labels;              // its region id (-1: outside the volume)
-  // Per checked station, the largest half-width (mm) whose swept path stays allowed (the
-  // current half-width where nothing collides).
+  // Per checked station, the largest half-width (mm) at which the swept path stays allowed,
+  // found by shrinking it from the current one (the current half-width where nothing collides).
   std::vector<double> safe_half_width;
   std::string message;                      // what collides where, for the user
 };
