@@ -1,0 +1,264 @@
+"""The session's ``muscles`` stage: muscles from strokes, fibers, penetration check, muscle volume.
+
+Pure orchestration over the native core (no numeric algorithm here). The session runner calls
+:func:`model_session_muscles` once, after classification; the schema it reads is documented in
+``docs/modeling.md`` and restated in :func:`model_session_muscles`.
+"""
+
+import json
+import os
+import time
+
+import numpy as np
+
+from . import _native
+from ._native import SinewError
+
+FIBERS_FORMAT = "sinew_fibers"
+FIBERS_VERSION = 1
+
+_MUSCLE_KEYS = {
+    "name", "plane", "strokes", "contours", "control_points", "stations", "fiber_count",
+    "thickness", "fiber_extent", "tendon", "allowed_regions", "on_collision", "translate",
+}
+_VOLUME_KEYS = {"upsample", "line_width_voxels", "sigma_voxels", "threads", "density_window"}
+
+
+def _vec3(value, where):
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise SinewError(f"{where} must be three finite numbers, got {value!r}")
+    return arr
+
+
+def _points(value, where, dim=3):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SinewError(f"{where} must be a list of [{', '.join('xyz'[:dim])}] points") from None
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise SinewError(f"{where} must be a list of [{', '.join('xyz'[:dim])}] points")
+    return arr
+
+
+def _to_world(index_to_world, points, is_direction=False):
+    """Index coordinates (voxel centres at integers) to world, for "space": "index"."""
+    A = np.asarray(index_to_world)
+    if is_direction:
+        return points @ A[:3, :3].T
+    return points @ A[:3, :3].T + A[:3, 3]
+
+
+def _region_ids(names_or_ids, regions, where):
+    ids = []
+    for r in names_or_ids:
+        if isinstance(r, bool):
+            raise SinewError(f"{where}: region {r!r} is neither an id nor a name")
+        if isinstance(r, int):
+            ids.append(r)
+        elif isinstance(r, str) and r in regions:
+            ids.append(regions[r])
+        else:
+            raise SinewError(f"{where}: unknown region {r!r} (regions: {sorted(regions)})")
+    return ids
+
+
+def build_muscle(entry, index, ct, regions):
+    """A native MuscleSpec from one session ``muscles`` entry (see model_session_muscles)."""
+    if not isinstance(entry, dict):
+        raise SinewError(f"muscles[{index}] must be an object")
+    name = entry.get("name", f"muscle_{index + 1}")
+    where = f"muscles[{index}] '{name}'"
+    unknown = set(entry) - _MUSCLE_KEYS
+    if unknown:
+        raise SinewError(f"{where}: unknown keys {sorted(unknown)}")
+    plane_d = entry.get("plane")
+    if not isinstance(plane_d, dict):
+        raise SinewError(f"{where}: needs a 'plane' with origin, u and v")
+    space = plane_d.get("space", "world")
+    if space not in ("world", "index"):
+        raise SinewError(f"{where}: plane space must be 'world' or 'index', got {space!r}")
+    origin = _vec3(plane_d.get("origin"), f"{where} plane.origin")
+    u = _vec3(plane_d.get("u"), f"{where} plane.u")
+    v = _vec3(plane_d.get("v"), f"{where} plane.v")
+    A = ct.index_to_world
+    if space == "index":
+        origin = _to_world(A, origin[None])[0]
+        u = _to_world(A, u[None], True)[0]
+        v = _to_world(A, v[None], True)[0]
+    plane = _native.SlicingPlane(origin, u, v)
+
+    n_ctrl = int(entry.get("control_points", 0))
+    if "contours" in entry:
+        contours = entry["contours"]
+        if not isinstance(contours, list) or len(contours) != 2:
+            raise SinewError(f"{where}: 'contours' must hold two contours (one per side)")
+        spec = _native.MuscleSpec()
+        spec.name = name
+        sides = []
+        for k, c in enumerate(contours):
+            cp = _points(c.get("control_points") if isinstance(c, dict) else None,
+                         f"{where} contours[{k}].control_points", dim=2)
+            sides.append(_native.Contour(plane, _native.BSplineCurve(cp)))
+        spec.contour_a, spec.contour_b = sides
+    else:
+        strokes = entry.get("strokes")
+        if not isinstance(strokes, list):
+            raise SinewError(f"{where}: needs 'strokes' (two point lists) or 'contours'")
+        pts = [_points(s, f"{where} strokes[{k}]") for k, s in enumerate(strokes)]
+        if space == "index":
+            pts = [_to_world(A, p) for p in pts]
+        spec = _native.muscle_from_strokes(name, plane, pts, n_ctrl)
+
+    spec.stations = int(entry.get("stations", 128))
+    spec.fiber_count = int(entry.get("fiber_count", 400))
+    spec.thickness = float(entry.get("thickness", 1.0))
+    spec.fiber_extent = float(entry.get("fiber_extent", 0.9))
+    tendon = entry.get("tendon", {})
+    if not isinstance(tendon, dict):
+        raise SinewError(f"{where}: 'tendon' must be an object")
+    spec.tendon = _native.TendonSettings(str(tendon.get("mode", "rear")), float(tendon.get("fraction", 0.15)),
+                                         float(tendon.get("taper_radius", 3.0)))
+    # Frames point up the volume's z.
+    z = np.asarray(A)[:3, 2]
+    spec.up = z / np.linalg.norm(z)
+    if "translate" in entry:
+        spec = spec.translated(_vec3(entry["translate"], f"{where} translate"))
+    return spec
+
+
+def write_fibers_json(path, bundles):
+    """Fiber polylines as JSON (format ``sinew_fibers`` version 1, world millimetres).
+
+    ``{"format": "sinew_fibers", "version": 1, "space": "world", "units": "mm",
+    "muscles": [{"name", "fiber_count", "stations", "fibers": [[[x, y, z], ...], ...],
+    "tendon": [[0|1, ...], ...]}]}``: fiber f of a muscle is the polyline ``fibers[f]``,
+    its vertex i is tendon where ``tendon[f][i]`` is 1. Written atomically.
+    """
+    doc = {"format": FIBERS_FORMAT, "version": FIBERS_VERSION, "space": "world", "units": "mm", "muscles": []}
+    for b in bundles:
+        doc["muscles"].append({
+            "name": b.name,
+            "fiber_count": b.fiber_count,
+            "stations": b.stations,
+            "fibers": np.round(b.points, 4).tolist(),
+            "tendon": b.tendon.astype(int).tolist(),
+        })
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(doc, f, separators=(",", ":"))
+    os.replace(tmp, path)
+
+
+def read_fibers_json(path):
+    """Reads write_fibers_json's file back: a list of (name, points (F, S, 3), tendon (F, S))."""
+    with open(path) as f:
+        doc = json.load(f)
+    if doc.get("format") != FIBERS_FORMAT or doc.get("version") != FIBERS_VERSION:
+        raise SinewError(f"{path}: not a {FIBERS_FORMAT} version {FIBERS_VERSION} file")
+    return [(m["name"], np.asarray(m["fibers"], dtype=float), np.asarray(m["tendon"], dtype=np.uint8))
+            for m in doc["muscles"]]
+
+
+def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
+    """Runs the session's ``muscles`` stage and returns its part of report.json.
+
+    session["muscles"] is a list of objects:
+      name            str, default "muscle_<n>"
+      plane           {"origin": [x,y,z], "u": [x,y,z], "v": [x,y,z], "space": "world"|"index"};
+                      plane coordinates (s, t) map to origin + s*u + t*v
+      strokes         two point lists [[x,y,z], ...] (>= 4 points each), one per side of the
+                      muscle, projected onto the plane; same "space" as the plane
+      contours        instead of strokes: two {"control_points": [[s,t], ...]} (plane
+                      coordinates, >= 4): edited B-splines, clamped uniform cubic
+      control_points  per fitted contour, 0 = automatic (default)
+      stations 128, fiber_count 400, thickness 1.0 (out-of-plane depth / in-plane half-width),
+      fiber_extent 0.9,
+      tendon          {"mode": "rear"|"both"|"taper"|"none", "fraction": 0.15, "taper_radius": 3.0}
+      allowed_regions region names or ids the muscle may occupy (default ["muscle"]), used
+                      when a label volume is given
+      on_collision    "report" (default) or "error"
+      translate       optional [dx,dy,dz] applied to the muscle
+    session["muscle_volume"] (optional): {"upsample": 1, "line_width_voxels": 7,
+      "sigma_voxels": 0 (= width / 5), "threads": 0 (all), "density_window": [0, 1500]}.
+
+    Writes ``<out_dir>/muscles.vdb`` (grids muscle, tendon, fiber_direction, ct, density and
+    label when label_volume is given) and ``<out_dir>/fibers.json`` (write_fibers_json).
+    Relative out_dir is taken relative to base_dir. Raises SinewError on a bad session.
+    """
+    t_start = time.perf_counter()
+    entries = session.get("muscles", [])
+    if not isinstance(entries, list):
+        raise SinewError("'muscles' must be a list")
+    report = {"muscles": [], "files": {}, "timings_s": {}}
+    if not entries:
+        return report
+    out_dir = out_dir if os.path.isabs(out_dir) else os.path.join(base_dir, out_dir)
+    os.makedirs(out_dir, exist_ok=True)
+    regions = {}
+    for r in session.get("regions", []):
+        if isinstance(r, dict) and "id" in r and "name" in r:
+            regions[str(r["name"])] = int(r["id"])
+    vol = session.get("muscle_volume", {})
+    if not isinstance(vol, dict) or set(vol) - _VOLUME_KEYS:
+        raise SinewError(f"'muscle_volume' must be an object with keys among {sorted(_VOLUME_KEYS)}")
+
+    names = set()
+    bundles = []
+    t0 = time.perf_counter()
+    for index, entry in enumerate(entries):
+        spec = build_muscle(entry, index, ct_volume, regions)
+        if spec.name in names:
+            raise SinewError(f"muscles[{index}]: the name '{spec.name}' is used twice")
+        names.add(spec.name)
+        shape = _native.build_shape(spec)
+        _native.check_inside_volume(spec.name, shape, ct_volume)
+        fibers = _native.build_fibers(spec, shape)
+        item = {
+            "name": spec.name,
+            "fiber_count": fibers.fiber_count,
+            "stations": fibers.stations,
+            "axis_length_mm": float(np.sum(np.linalg.norm(np.diff(shape.axis, axis=0), axis=1))),
+            "mean_half_width_mm": float(np.mean(shape.half_width)),
+            "tendon_fraction": float(np.mean(fibers.tendon)),
+        }
+        if label_volume is not None:
+            allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions,
+                                  f"muscles[{index}] '{spec.name}' allowed_regions")
+            pen = _native.check_muscle_penetration(spec, shape, label_volume, allowed)
+            item["penetration"] = {"ok": pen.ok, "colliding_stations": list(pen.colliding_stations),
+                                   "hit_labels": list(pen.hit_labels), "message": pen.message}
+            on_collision = entry.get("on_collision", "report")
+            if on_collision not in ("report", "error"):
+                raise SinewError(f"muscles[{index}]: on_collision must be 'report' or 'error'")
+            if not pen.ok and on_collision == "error":
+                raise SinewError(pen.message)
+        report["muscles"].append(item)
+        bundles.append(fibers)
+    report["timings_s"]["fibers"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    dims, A = _native.upsampled_space(ct_volume, int(vol.get("upsample", 1)))
+    mv = _native.voxelize_fibers(bundles, dims, A, float(vol.get("line_width_voxels", 7.0)),
+                                 float(vol.get("sigma_voxels", 0.0)), int(vol.get("threads", 0)))
+    report["timings_s"]["voxelize"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    vdb_path = os.path.join(out_dir, "muscles.vdb")
+    window = vol.get("density_window", [0.0, 1500.0])
+    _native.write_muscle_vdb(vdb_path, mv, ct_volume, label_volume, {i: n for n, i in regions.items()},
+                             [b.name for b in bundles], [float(window[0]), float(window[1])],
+                             {"session_stage": "muscles"})
+    fibers_path = os.path.join(out_dir, "fibers.json")
+    write_fibers_json(fibers_path, bundles)
+    report["timings_s"]["write"] = time.perf_counter() - t0
+    report["muscle_volume"] = {
+        "dims": list(dims),
+        "voxel_size": [float(x) for x in np.linalg.norm(np.asarray(A)[:3, :3], axis=0)],
+        "active_voxels": int(mv.active_voxels),
+        "tendon_voxels": int(mv.tendon_voxels),
+        "bytes": int(mv.memory_bytes),
+    }
+    report["files"] = {"vdb": vdb_path, "fibers": fibers_path}
+    report["timings_s"]["total"] = time.perf_counter() - t_start
+    return report

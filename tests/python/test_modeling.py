@@ -1,0 +1,154 @@
+import json
+import os
+
+import numpy as np
+import pytest
+
+import sinew
+from sinew import modeling
+
+
+def side(sign, n=40, length=100.0, origin=(181.0, 313.0, 330.0)):
+    s = np.linspace(0.0, length, n)
+    w = 6.0 + 3.0 * np.sin(np.pi * s / length)
+    o = np.asarray(origin)
+    return np.stack([o[0] + sign * w, np.full(n, o[1]), o[2] + s], axis=1)
+
+
+def session(**muscle):
+    entry = {
+        "name": "soleus",
+        "plane": {"origin": [181.0, 313.0, 330.0], "u": [0, 0, 1], "v": [1, 0, 0]},
+        "strokes": [side(1).tolist(), side(-1).tolist()],
+        "stations": 48,
+        "fiber_count": 80,
+        "tendon": {"mode": "rear", "fraction": 0.25},
+    }
+    entry.update(muscle)
+    return {
+        "sinew_session": 1,
+        "regions": [{"id": 1, "name": "skin"}, {"id": 2, "name": "muscle"}, {"id": 3, "name": "bone"}],
+        "muscles": [entry],
+        "muscle_volume": {"upsample": 1},
+    }
+
+
+@pytest.fixture(scope="module")
+def ct():
+    from conftest import DEMO_CT
+
+    return sinew.read_volume(DEMO_CT)
+
+
+def hu_labels(ct):
+    hu = ct.values
+    lab = np.zeros_like(hu)
+    lab[(hu > -30) & (hu <= 150)] = 2
+    lab[hu > 200] = 3
+    return sinew.Volume(lab, ct.index_to_world)
+
+
+def test_bindings_give_numpy_geometry_and_sinew_errors():
+    plane = sinew.SlicingPlane([0, 0, 0], [0, 0, 1], [1, 0, 0])
+    spec = sinew.muscle_from_strokes("m", plane, [side(1, origin=(0, 0, 0)), side(-1, origin=(0, 0, 0))])
+    spec.stations, spec.fiber_count = 30, 25
+    shape = sinew.build_shape(spec)
+    fibers = sinew.build_fibers(spec, shape)
+    assert fibers.points.shape == (25, 30, 3)
+    assert fibers.tendon.shape == (25, 30)
+    assert shape.cross_sections.shape == (30, spec.ring_vertices, 3)
+    np.testing.assert_allclose(shape.axis, 0.5 * (shape.side_a + shape.side_b))
+    np.testing.assert_allclose(shape.axis[:, 0], 0.0, atol=1e-6)
+    assert shape.surface_triangles.max() == len(shape.surface_vertices) - 1
+    with pytest.raises(sinew.SinewError, match="exactly two strokes"):
+        sinew.muscle_from_strokes("m", plane, [side(1)])
+    with pytest.raises(sinew.SinewError, match="at least 4"):
+        sinew.fit_contour(plane, side(1)[:3])
+    with pytest.raises(sinew.SinewError, match="parallel"):
+        sinew.SlicingPlane([0, 0, 0], [1, 0, 0], [3, 0, 0])
+    spec.fiber_count = 0
+    with pytest.raises(sinew.SinewError, match="fiber count"):
+        sinew.build_fibers(spec, shape)
+
+
+def test_session_muscles_write_vdb_and_fibers(ct, tmp_path):
+    report = modeling.model_session_muscles(session(), ct, None, str(tmp_path), "out")
+    out = tmp_path / "out"
+    assert report["files"] == {"vdb": str(out / "muscles.vdb"), "fibers": str(out / "fibers.json")}
+    (m,) = report["muscles"]
+    assert m["name"] == "soleus" and m["fiber_count"] == 80 and m["stations"] == 48
+    assert m["axis_length_mm"] == pytest.approx(100.0, abs=0.01)
+    assert 0.2 < m["tendon_fraction"] < 0.3
+    assert "penetration" not in m  # no label volume
+    vol = report["muscle_volume"]
+    assert vol["dims"] == list(ct.dims) and vol["active_voxels"] > 1000
+
+    ((name, pts, tendon),) = modeling.read_fibers_json(str(out / "fibers.json"))
+    assert name == "soleus" and pts.shape == (80, 48, 3) and tendon.shape == (80, 48)
+    assert tendon[:, -1].all() and not tendon[:, 0].any()
+    muscle = sinew.read_vdb(str(out / "muscles.vdb"), "muscle")
+    assert muscle.values.max() == pytest.approx(1.0, abs=0.05)
+    assert muscle.values.min() >= 0.0
+    # The active box of the muscle grid lies around the fibers (world mm).
+    corner = muscle.origin
+    assert np.all(corner >= pts.reshape(-1, 3).min(axis=0) - 4.0)
+    density = sinew.read_vdb(str(out / "muscles.vdb"), "density")
+    assert 0.5 < density.values.max() <= 1.0
+
+
+def test_edited_control_points_reproduce_the_fitted_muscle(ct, tmp_path):
+    plane = sinew.SlicingPlane([181.0, 313.0, 330.0], [0, 0, 1], [1, 0, 0])
+    spec = sinew.muscle_from_strokes("soleus", plane, [side(1), side(-1)])
+    contours = [{"control_points": spec.contour_a.curve.control_points.tolist()},
+                {"control_points": spec.contour_b.curve.control_points.tolist()}]
+    entry = session()["muscles"][0]
+    edited = session(contours=contours)
+    del edited["muscles"][0]["strokes"]
+    a = modeling.build_muscle(entry, 0, ct, {})
+    b = modeling.build_muscle(edited["muscles"][0], 0, ct, {})
+    fa = sinew.build_fibers(a, sinew.build_shape(a)).points
+    fb = sinew.build_fibers(b, sinew.build_shape(b)).points
+    np.testing.assert_allclose(fa, fb, atol=1e-9)
+    # The same muscle given in index coordinates lands in the same place.
+    A = np.asarray(ct.index_to_world)
+    to_index = np.linalg.inv(A)
+    idx = lambda p: (np.c_[p, np.ones(len(p))] @ to_index.T)[:, :3]
+    in_index = session(plane={"space": "index", "origin": idx(np.array([[181.0, 313.0, 330.0]]))[0].tolist(),
+                              "u": [0, 0, 1], "v": [1, 0, 0]},
+                       strokes=[idx(side(1)).tolist(), idx(side(-1)).tolist()])
+    c = modeling.build_muscle(in_index["muscles"][0], 0, ct, {})
+    np.testing.assert_allclose(sinew.build_fibers(c, sinew.build_shape(c)).points, fa, atol=1e-6)
+
+
+def test_penetration_is_reported_or_refused(ct, tmp_path):
+    labels = hu_labels(ct)
+    # Moved 45 mm anteriorly (-y) the muscle crosses the tibia.
+    s = session(translate=[0.0, -45.0, 0.0])
+    report = modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out")
+    pen = report["muscles"][0]["penetration"]
+    assert not pen["ok"] and pen["colliding_stations"] and "soleus" in pen["message"]
+    assert 3 in pen["hit_labels"]
+    s["muscles"][0]["on_collision"] = "error"
+    with pytest.raises(sinew.SinewError, match="leaves its allowed regions"):
+        modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out")
+    label_grid = sinew.read_vdb(str(tmp_path / "out" / "muscles.vdb"), "label")
+    assert label_grid.values.max() == 3.0
+
+
+def test_bad_sessions_give_clear_errors(ct, tmp_path):
+    bad = session()
+    bad["muscles"][0]["strokes"] = bad["muscles"][0]["strokes"][:1]
+    with pytest.raises(sinew.SinewError, match="exactly two strokes"):
+        modeling.model_session_muscles(bad, ct, None, str(tmp_path), "out")
+    with pytest.raises(sinew.SinewError, match="unknown keys"):
+        modeling.model_session_muscles(session(colour="red"), ct, None, str(tmp_path), "out")
+    with pytest.raises(sinew.SinewError, match="plane"):
+        modeling.model_session_muscles(session(plane=None), ct, None, str(tmp_path), "out")
+    with pytest.raises(sinew.SinewError, match="outside the volume"):
+        modeling.model_session_muscles(session(translate=[0, 0, 500]), ct, None, str(tmp_path), "out")
+    with pytest.raises(sinew.SinewError, match="fiber count"):
+        modeling.model_session_muscles(session(fiber_count=0), ct, None, str(tmp_path), "out")
+    with pytest.raises(sinew.SinewError, match="parallel"):
+        modeling.model_session_muscles(session(plane={"origin": [181, 313, 330], "u": [0, 0, 1], "v": [0, 0, 2]}),
+                                       ct, None, str(tmp_path), "out")
+    assert modeling.model_session_muscles({"muscles": []}, ct, None, str(tmp_path), "out")["muscles"] == []
