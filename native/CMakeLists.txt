@@ -9,6 +9,8 @@ target_link_libraries(sinew_core PUBLIC Eigen3::Eigen OpenVDB::openvdb TBB::tbb 
                                  PRIVATE gdcmMSFF)
 target_include_directories(sinew_core PRIVATE ${GDCM_INCLUDE_DIRS})
 target_compile_options(sinew_core PRIVATE -Wall -Wextra)
+# Lets GCC turn the voxelizer's float comparisons into vector selects; results stay IEEE exact.
+set_source_files_properties(src/voxelize.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 
 # The Python module: type conversion only. It is built into the add-on package folder so
 # `addon/` is importable as-is from python3 and Blender.

@@ -191,15 +191,25 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
           const float bx = float(w.x()), by = float(w.y()), bz = float(w.z());
           const std::size_t row = std::size_t(((z - oz) * kBrick + (y - oy)) * kBrick + (x0 - ox));
           const int len = x1 - x0 + 1;
+          // Branch-free loops so the compiler vectorizes them.
+          float dist2[kBrick];
           for (int x = 0; x < len; ++x) {
             const float wx = bx + x * cx, wy = by + x * cy, wz = bz + x * cz;
-            const float t = std::min(std::max((wx * dx + wy * dy + wz * dz) * il, 0.0f), 1.0f);
+            float t = (wx * dx + wy * dy + wz * dz) * il;
+            t = t < 0.0f ? 0.0f : (t > 1.0f ? 1.0f : t);
             const float ex = wx - t * dx, ey = wy - t * dy, ez = wz - t * dz;
-            const float dist2 = ex * ex + ey * ey + ez * ez;
-            const bool nearer = dist2 < d2[row + x];
-            d2[row + x] = nearer ? dist2 : d2[row + x];
-            seg[row + x] = nearer ? s.id : seg[row + x];
-            if (s.tendon) td2[row + x] = std::min(td2[row + x], dist2);
+            dist2[x] = ex * ex + ey * ey + ez * ez;
+          }
+          float* __restrict rd = d2 + row;
+          std::uint32_t* __restrict rs = seg + row;
+          for (int x = 0; x < len; ++x) {
+            const std::uint32_t nearer = -std::uint32_t(dist2[x] < rd[x]);  // all ones or zero
+            rd[x] = dist2[x] < rd[x] ? dist2[x] : rd[x];
+            rs[x] = (s.id & nearer) | (rs[x] & ~nearer);
+          }
+          if (s.tendon) {
+            float* __restrict rt = td2 + row;
+            for (int x = 0; x < len; ++x) rt[x] = dist2[x] < rt[x] ? dist2[x] : rt[x];
           }
         }
     }
