@@ -186,6 +186,8 @@ Contour fit_contour(const SlicingPlane& plane, const std::vector<Eigen::Vector3d
   plane.validate();
   if (stroke.size() < 4)
     throw Error(what + " has " + std::to_string(stroke.size()) + " points; a stroke needs at least 4");
+  if (stroke.size() > 20000)
+    throw Error(what + " has " + std::to_string(stroke.size()) + " points; simplify it to at most 20000");
   for (const auto& p : stroke)
     if (!p.allFinite()) throw Error(what + " has a point that is not a finite number");
   // Grease pencil repeats points where the pen rests; repeated points carry no shape.

@@ -27,10 +27,11 @@ Eigen::Vector3d MuscleShape::cross_section_point(int i, double r, double angle) 
 MuscleShape build_shape(const MuscleSpec& spec) {
   const std::string who = "muscle '" + spec.name + "'";
   const int n = spec.stations;
-  if (n < 2) throw Error(who + ": needs at least 2 stations, got " + std::to_string(n));
+  if (n < 2 || n > 100000) throw Error(who + ": needs 2 to 100000 stations, got " + std::to_string(n));
   if (!(spec.thickness > 0.0) || !std::isfinite(spec.thickness))
     throw Error(who + ": thickness must be a positive number");
-  if (spec.ring_vertices < 4) throw Error(who + ": a cross-section ring needs at least 4 vertices");
+  if (spec.ring_vertices < 4 || spec.ring_vertices > 4096)
+    throw Error(who + ": a cross-section ring needs 4 to 4096 vertices");
   if (spec.contour_a.curve.control_points().empty() || spec.contour_b.curve.control_points().empty())
     throw Error(who + ": both contours must be set");
   spec.contour_a.plane.validate();
@@ -107,7 +108,8 @@ FiberBundle build_fibers(const MuscleSpec& spec, const MuscleShape& shape) {
   const std::string who = "muscle '" + spec.name + "'";
   if (spec.fiber_count <= 0)
     throw Error(who + ": fiber count must be at least 1, got " + std::to_string(spec.fiber_count));
-  if (spec.fiber_count > 1000000) throw Error(who + ": fiber count above 1,000,000");
+  if (std::int64_t(spec.fiber_count) * shape.stations() > 100000000)
+    throw Error(who + ": fiber count x stations above 100 million points");
   if (!(spec.fiber_extent > 0.0 && spec.fiber_extent <= 1.0))
     throw Error(who + ": fiber extent must be in (0, 1]");
   const auto& td = spec.tendon;
