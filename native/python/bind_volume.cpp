@@ -83,15 +83,22 @@ void bind_volume(py::module_& m) {
   m.def("write_nrrd", &write_nrrd, py::arg("path"), py::arg("volume"),
         py::call_guard<py::gil_scoped_release>());
   m.def("write_vdb",
-        [](const std::string& path, const std::vector<std::tuple<std::string, std::shared_ptr<Volume>, float, bool>>& grids,
+        [](const std::string& path, const std::vector<py::tuple>& grids,
            const std::map<std::string, std::string>& metadata) {
+          std::vector<std::shared_ptr<Volume>> keep;
           std::vector<VdbGrid> gs;
-          for (const auto& [name, vol, background, fog] : grids) gs.push_back({name, vol.get(), background, fog});
+          for (const auto& t : grids) {
+            if (t.size() != 4) throw py::value_error("each grid is (name, volume, background, fog)");
+            keep.push_back(t[1].cast<std::shared_ptr<Volume>>());
+            gs.push_back({t[0].cast<std::string>(), keep.back().get(), t[2].cast<float>(),
+                          t[3].cast<bool>()});
+          }
           py::gil_scoped_release release;
           write_vdb(path, gs, metadata);
         },
         py::arg("path"), py::arg("grids"), py::arg("metadata") = std::map<std::string, std::string>{},
-        "Write grids [(name, volume, background, fog)] atomically.");
+        "Write grids [(name, volume, background, fog)] atomically; voxels equal to the "
+        "background stay inactive.");
 }
 
 }  // namespace sinew::py_bindings

@@ -1,0 +1,111 @@
+"""Creating the CT Volume object and keeping its VDB cache next to the .blend."""
+
+import os
+import shutil
+import tempfile
+
+import bpy
+from bpy.app.handlers import persistent
+
+from .. import io
+from . import materials
+
+MM_TO_M = 0.001  # one Blender unit is one metre; CT files are in millimetres
+
+
+def cache_dir():
+    """Beside the saved .blend (<name>_sinew/), or a temporary folder while unsaved."""
+    if bpy.data.filepath:
+        base = os.path.splitext(bpy.data.filepath)[0]
+        return base + "_sinew"
+    d = os.path.join(tempfile.gettempdir(), f"sinew-unsaved-{os.getpid()}")
+    os.makedirs(d, exist_ok=True)
+    return d
+
+
+def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
+    """Writes the Cycles VDB cache of `volume` and links a Volume object shaded by `tf_spec`."""
+    vdb = os.path.join(cache_dir(), f"{name}.vdb")
+    base, n = vdb[:-4], 1
+    while os.path.exists(vdb):  # never overwrite another object's cache
+        vdb, n = f"{base}.{n:03d}.vdb", n + 1
+    offset = io.write_blender_ct_vdb(volume, vdb)
+    data = bpy.data.volumes.new(name)
+    data.filepath = vdb
+    data.grids.load()
+    obj = bpy.data.objects.new(name, data)
+    obj.scale = (MM_TO_M,) * 3
+    spacing = list(volume.spacing)
+    mat = materials.create_ct_material(f"{name} CT", io.CT_GRID, tf_spec, min(spacing), offset)
+    data.materials.append(mat)
+    s = obj.sinew_ct
+    s.is_ct = True
+    s.source = volume.source
+    s.dims = volume.dims
+    s.spacing = spacing
+    s.value_range = volume.value_range
+    s.units = volume.units
+    s["preset"] = _preset_index(preset)  # raw assignment: the material already holds the spec
+    context.scene.collection.objects.link(obj)
+    return obj
+
+
+def _preset_index(preset):
+    from ..presets import PRESETS
+
+    keys = list(PRESETS) + ["CUSTOM"]
+    return keys.index(preset if preset in keys else "CUSTOM")
+
+
+def ct_name(path):
+    return os.path.basename(os.path.normpath(path)).split(".")[0] or "CT"
+
+
+def import_ct(context, path, preset):
+    """Reads a CT natively, writes its VDB cache and adds the shaded Volume object."""
+    from ..transfer import resolve_spec
+
+    wm = context.window_manager
+    wm.progress_begin(0, 3)
+    try:
+        volume = io.load_volume(path, os.getcwd())
+        wm.progress_update(1)
+        obj = add_ct_object(context, volume, resolve_spec(preset), ct_name(path), preset)
+        wm.progress_update(3)
+    finally:
+        wm.progress_end()
+    return obj
+
+
+@persistent
+def move_caches_beside_blend(*_args):
+    """After a save, VDB caches that live in a temporary folder move next to the .blend."""
+    if not bpy.data.filepath:
+        return
+    target = cache_dir()
+    moved = False
+    for vol in bpy.data.volumes:
+        path = bpy.path.abspath(vol.filepath)
+        if not path or os.path.dirname(path) == target or not os.path.exists(path):
+            continue
+        if not any(o.data == vol and o.sinew_ct.is_ct for o in bpy.data.objects):
+            continue
+        os.makedirs(target, exist_ok=True)
+        dest = os.path.join(target, os.path.basename(path))
+        if path.startswith(tempfile.gettempdir()):
+            shutil.move(path, dest)
+        else:
+            shutil.copy2(path, dest)
+        vol.filepath = bpy.path.relpath(dest)
+        moved = True
+    if moved:  # save again so the file stores the new relative paths
+        bpy.ops.wm.save_mainfile()
+
+
+def register():
+    bpy.app.handlers.save_post.append(move_caches_beside_blend)
+
+
+def unregister():
+    if move_caches_beside_blend in bpy.app.handlers.save_post:
+        bpy.app.handlers.save_post.remove(move_caches_beside_blend)

@@ -1,0 +1,105 @@
+"""The CT material: its Map Range node is the window and its Color Ramp node *is* the
+transfer function (DESIGN section 3). Shading is emission-absorption, the model the
+classifier composites with, so the render shows what the labeled points sample."""
+
+import math
+
+import bpy
+
+ATTRIBUTE = "Sinew CT Grid"
+WINDOW = "Sinew Window"
+RAMP = "Sinew Transfer Function"
+DENSITY = "Sinew Density Scale"
+OFFSET = "Sinew Value Offset"
+
+
+def _node(nodes, kind, name, location):
+    n = nodes.new(kind)
+    n.name = n.label = name
+    n.location = location
+    return n
+
+
+def create_ct_material(name, grid, tf_spec, voxel_size, value_offset):
+    """A volume material reading `grid` (values stored minus `value_offset`). voxel_size is
+    one voxel's length in the grid's object space, where Cycles integrates volume density:
+    it turns the ramp's per-voxel opacity into a density per unit length."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    attr = _node(nodes, "ShaderNodeAttribute", ATTRIBUTE, (-900, 0))
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = grid
+    offset = _node(nodes, "ShaderNodeMath", OFFSET, (-720, 0))
+    offset.operation = "ADD"
+    offset.inputs[1].default_value = value_offset
+    window = _node(nodes, "ShaderNodeMapRange", WINDOW, (-540, 0))
+    window.clamp = True
+    ramp = _node(nodes, "ShaderNodeValToRGB", RAMP, (-360, 0))
+    # sigma = -ln(1 - alpha) / voxel_size: alpha is opacity per voxel.
+    one_minus = _node(nodes, "ShaderNodeMath", "1 - alpha", (-200, -200))
+    one_minus.operation = "SUBTRACT"
+    one_minus.inputs[0].default_value = 1.0
+    one_minus.use_clamp = True
+    log = _node(nodes, "ShaderNodeMath", "ln", (-20, -200))
+    log.operation = "LOGARITHM"
+    log.inputs[1].default_value = math.e
+    scale = _node(nodes, "ShaderNodeMath", DENSITY, (160, -200))
+    scale.operation = "MULTIPLY"
+    scale.inputs[1].default_value = -1.0 / voxel_size
+    emission = _node(nodes, "ShaderNodeEmission", "Emission", (350, 100))
+    absorption = _node(nodes, "ShaderNodeVolumeAbsorption", "Absorption", (350, -150))
+    absorption.inputs["Color"].default_value = (0, 0, 0, 1)
+    add = _node(nodes, "ShaderNodeAddShader", "Emission + absorption", (550, 0))
+    out = _node(nodes, "ShaderNodeOutputMaterial", "Output", (750, 0))
+    links.new(attr.outputs["Fac"], offset.inputs[0])
+    links.new(offset.outputs[0], window.inputs["Value"])
+    links.new(window.outputs["Result"], ramp.inputs["Fac"])
+    links.new(ramp.outputs["Alpha"], one_minus.inputs[1])
+    links.new(one_minus.outputs[0], log.inputs[0])
+    links.new(log.outputs[0], scale.inputs[0])
+    links.new(ramp.outputs["Color"], emission.inputs["Color"])
+    links.new(scale.outputs[0], emission.inputs["Strength"])
+    links.new(scale.outputs[0], absorption.inputs["Density"])
+    links.new(emission.outputs[0], add.inputs[0])
+    links.new(absorption.outputs[0], add.inputs[1])
+    links.new(add.outputs[0], out.inputs["Volume"])
+    set_transfer_function(mat, tf_spec)
+    return mat
+
+
+def ramp_node(mat):
+    return mat.node_tree.nodes.get(RAMP) if mat and mat.node_tree else None
+
+
+def set_transfer_function(mat, spec):
+    """Writes a resolved spec {window, interpolation, stops} into the material's nodes."""
+    nodes = mat.node_tree.nodes
+    window = nodes[WINDOW]
+    window.inputs["From Min"].default_value = spec["window"][0]
+    window.inputs["From Max"].default_value = spec["window"][1]
+    window.inputs["To Min"].default_value = 0.0
+    window.inputs["To Max"].default_value = 1.0
+    ramp = nodes[RAMP].color_ramp
+    ramp.color_mode = "RGB"
+    ramp.interpolation = spec["interpolation"]
+    stops = sorted(spec["stops"], key=lambda s: s[0])
+    elements = ramp.elements
+    while len(elements) > 1:  # a ramp keeps at least one element
+        elements.remove(elements[-1])
+    elements[0].position = stops[0][0]
+    elements[0].color = tuple(stops[0][1:5])
+    for s in stops[1:]:
+        # new() inserts in sorted order and returns the inserted element.
+        elements.new(s[0]).color = tuple(s[1:5])
+
+
+def get_transfer_function(mat):
+    """The material's transfer function in the session form, for the native side."""
+    nodes = mat.node_tree.nodes
+    window = nodes[WINDOW]
+    ramp = nodes[RAMP].color_ramp
+    return {"window": [window.inputs["From Min"].default_value, window.inputs["From Max"].default_value],
+            "interpolation": ramp.interpolation if ramp.interpolation == "CONSTANT" else "LINEAR",
+            "stops": [[e.position, *e.color] for e in ramp.elements]}

@@ -1,0 +1,83 @@
+"""Cycles render set-up for CT scenes, usable in background mode."""
+
+import os
+
+import bpy
+from mathutils import Matrix, Vector
+
+from .ct_object import MM_TO_M
+
+
+def world_bounds(obj):
+    bpy.context.view_layer.update()  # matrix_world lags behind a new object's scale
+    corners = [obj.matrix_world @ Vector(c) for c in obj.bound_box]
+    lo = Vector(tuple(min(c[i] for c in corners) for i in range(3)))
+    hi = Vector(tuple(max(c[i] for c in corners) for i in range(3)))
+    return lo, hi
+
+
+def camera_from_spec(scene, spec):
+    """A camera object for a session camera (world coordinates of the volume, in mm)."""
+    origin = Vector(spec["origin"]) * MM_TO_M
+    look_at = Vector(spec["look_at"]) * MM_TO_M
+    up = Vector(spec.get("up", (0, 0, 1)))
+    cam_data = bpy.data.cameras.new("Sinew Camera")
+    if spec.get("type", "PERSP") == "ORTHO":
+        cam_data.type = "ORTHO"
+        cam_data.ortho_scale = spec["ortho_scale"] * MM_TO_M
+    else:
+        cam_data.sensor_fit = "VERTICAL"
+        cam_data.angle = spec.get("fov_deg", 30) * 3.141592653589793 / 180
+    forward = (look_at - origin).normalized()
+    right = forward.cross(up).normalized()
+    true_up = right.cross(forward)
+    rot = Matrix((right, true_up, -forward)).transposed()  # camera looks down its -Z
+    cam = bpy.data.objects.new("Sinew Camera", cam_data)
+    cam.matrix_world = Matrix.Translation(origin) @ rot.to_4x4()
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    return cam
+
+
+def frame_camera(scene, obj, size):
+    """An orthographic anterior view (from -y, z up) that fits the object."""
+    lo, hi = world_bounds(obj)
+    centre = (lo + hi) / 2
+    extent = hi - lo
+    aspect = size[0] / size[1]
+    ortho = 1.08 * max(extent.z, extent.x / aspect) if aspect <= 1 else 1.08 * max(extent.x, extent.z * aspect)
+    spec = {"type": "ORTHO", "origin": list((centre - Vector((0, 2 * extent.length, 0))) / MM_TO_M),
+            "look_at": list(centre / MM_TO_M), "up": [0, 0, 1], "ortho_scale": ortho / MM_TO_M}
+    return camera_from_spec(scene, spec)
+
+
+def setup_cycles(scene, size, samples):
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False  # Debian's Blender lacks OpenImageDenoise
+    scene.cycles.use_adaptive_sampling = False
+    # Emission-absorption converges in few samples; a step of two voxels halves the cost
+    # and the ramp's opacities are step-corrected by Cycles' own integration.
+    scene.cycles.volume_step_rate = 2.0
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "RGB"
+    scene.view_settings.view_transform = "Standard"
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("Sinew World")
+    scene.world.use_nodes = True
+    bg = scene.world.node_tree.nodes.get("Background")
+    if bg is not None:
+        bg.inputs["Color"].default_value = (0.02, 0.02, 0.025, 1)
+        bg.inputs["Strength"].default_value = 1.0
+
+
+def render_to(scene, path):
+    """Renders the scene camera's view to a PNG atomically."""
+    tmp = os.path.join(os.path.dirname(os.path.abspath(path)), ".tmp-render.png")
+    scene.render.filepath = tmp
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,75 @@
+"""Volume loading from session specs and atomic output writing (thin layer over _native)."""
+
+import json
+import os
+import tempfile
+
+from . import _native
+from .transfer import SpecError
+
+CT_GRID = "ct"
+
+
+def resolve_path(path, base_dir):
+    return path if os.path.isabs(path) else os.path.normpath(os.path.join(base_dir, path))
+
+
+def load_volume(spec, base_dir, field="volume"):
+    """Reads the volume a session names: {"path": ..., optional "raw": {...}, "grid": ...}."""
+    if isinstance(spec, str):
+        spec = {"path": spec}
+    if not isinstance(spec, dict) or not isinstance(spec.get("path"), str) or not spec["path"]:
+        raise SpecError(f"{field}.path", "must name the CT file or DICOM folder")
+    path = resolve_path(spec["path"], base_dir)
+    raw = spec.get("raw")
+    if raw is not None:
+        if not isinstance(raw, dict) or "dims" not in raw or "type" not in raw:
+            raise SpecError(f"{field}.raw", "needs at least 'dims' [nx, ny, nz] and 'type'")
+        return _native.read_raw(path, raw["dims"], raw["type"], bool(raw.get("big_endian", False)),
+                                int(raw.get("header_bytes", 0)), raw.get("spacing", [1, 1, 1]),
+                                raw.get("origin", [0, 0, 0]))
+    if path.lower().endswith(".vdb"):
+        return _native.read_vdb(path, spec.get("grid", ""))
+    return _native.read_volume(path)
+
+
+def _metadata(volume, **extra):
+    from . import __version__
+
+    return {"generator": f"sinew {__version__}", "source": volume.source, "units": volume.units,
+            **{k: str(v) for k, v in extra.items()}}
+
+
+def write_ct_vdb(volume, path):
+    """The CT as grid 'ct' in its own values (HU) with its affine, for any VDB reader;
+    air (the minimum value) is the inactive background."""
+    background = volume.value_range[0]
+    _native.write_vdb(path, [(CT_GRID, volume, background, False)], _metadata(volume))
+
+
+def write_blender_ct_vdb(volume, path):
+    """The CT for Cycles, which reads every voxel outside the active ones as 0: values are
+    stored minus the minimum (air becomes the 0 background) and the offset is returned
+    (and kept as metadata) for the material to add back."""
+    offset = float(volume.value_range[0])
+    shifted = _native.Volume(volume.values - offset, volume.index_to_world, volume.units)
+    _native.write_vdb(path, [(CT_GRID, shifted, 0.0, False)],
+                      _metadata(volume, sinew_value_offset=offset))
+    return offset
+
+
+def write_json(path, obj):
+    """Writes JSON atomically: a temp file beside the target, then rename."""
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=d)
+    try:
+        os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide the output from other users
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=2)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
