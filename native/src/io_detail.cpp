@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <unistd.h>
 
 namespace sinew::detail {
@@ -130,6 +131,23 @@ void write_atomically(const std::string& path,
     fs::remove(tmp, ec);
     throw FileError(path, "cannot move the written file into place: " + ec.message());
   }
+}
+
+std::vector<double> parse_numbers(const std::string& path, const std::string& field,
+                                  const std::string& text) {
+  std::vector<double> out;
+  std::istringstream in(text);
+  std::string tok;
+  while (in >> tok) {
+    try {
+      std::size_t used = 0;
+      out.push_back(std::stod(tok, &used));
+      if (used != tok.size()) throw std::invalid_argument(tok);
+    } catch (const std::exception&) {
+      throw FileError(path, "field '" + field + "' has a bad number '" + tok + "'");
+    }
+  }
+  return out;
 }
 
 std::string lower(std::string s) {

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace sinew::detail {
 
@@ -18,6 +19,10 @@ void decode_samples(const char* bytes, std::size_t count, ValueType type, bool b
                     float* out);
 // Writes to a temp file beside `path` through `writer`, then renames it into place.
 void write_atomically(const std::string& path, const std::function<void(const std::string&)>& writer);
+
+// Whitespace-separated numbers of a header field; throws FileError naming the field.
+std::vector<double> parse_numbers(const std::string& path, const std::string& field,
+                                  const std::string& text);
 
 std::string lower(std::string s);
 std::string trim(const std::string& s);

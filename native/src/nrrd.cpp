@@ -50,23 +50,6 @@ std::optional<ValueType> nrrd_type(const std::string& name) {
   return it->second;
 }
 
-std::vector<double> parse_numbers(const std::string& path, const std::string& field,
-                                  const std::string& text) {
-  std::vector<double> out;
-  std::istringstream in(text);
-  std::string tok;
-  while (in >> tok) {
-    try {
-      std::size_t used = 0;
-      out.push_back(std::stod(tok, &used));
-      if (used != tok.size()) throw std::invalid_argument(tok);
-    } catch (const std::exception&) {
-      throw FileError(path, "field '" + field + "' has a bad number '" + tok + "'");
-    }
-  }
-  return out;
-}
-
 // "(1,0,0) (0,1,0) none" -> vectors (none -> empty).
 std::vector<std::vector<double>> parse_vectors(const std::string& path, const std::string& field,
                                                const std::string& text) {
