@@ -68,6 +68,12 @@ void bind_volume(py::module_& m) {
   m.def("read_volume", &read_volume, py::arg("path"), py::call_guard<py::gil_scoped_release>(),
         "Read a CT file or DICOM series folder (format chosen by extension).");
   m.def("read_nrrd", &read_nrrd, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+  m.def("read_metaimage", &read_metaimage, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+  m.def("read_nifti", &read_nifti, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+  m.def("read_slc", &read_slc, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+  m.def("read_dicom_series", &read_dicom_series, py::arg("path"),
+        py::call_guard<py::gil_scoped_release>(),
+        "Read a folder holding one DICOM series (or one DICOM file).");
   m.def("read_vdb", &read_vdb, py::arg("path"), py::arg("grid") = "",
         py::call_guard<py::gil_scoped_release>());
   m.def("read_raw",

@@ -11,6 +11,12 @@ namespace sinew {
 Volume read_volume(const std::string& path);
 
 Volume read_nrrd(const std::string& path);        // .nrrd, .nhdr (raw, gzip; detached data)
+Volume read_metaimage(const std::string& path);   // .mhd (+ .raw / .zraw), .mha
+Volume read_nifti(const std::string& path);       // .nii, .nii.gz, .hdr/.img (RAS world, mm)
+Volume read_slc(const std::string& path);         // VTK SLC (8-bit, raw or run-length)
+// A folder holding one DICOM series, or one DICOM file (LPS world; HU when Modality is CT).
+// A folder of several series, or of slices that are not evenly spaced, is an error.
+Volume read_dicom_series(const std::string& path);
 
 // Headerless samples with the layout given explicitly.
 struct RawLayout {
