@@ -83,6 +83,14 @@ std::string inflate(const std::string& compressed, std::size_t expected, const s
   return out;
 }
 
+void check_inflatable(const std::string& path, std::int64_t compressed_size, std::int64_t expected) {
+  constexpr std::int64_t kMaxDeflateRatio = 1032;
+  if (expected > kMaxDeflateRatio * compressed_size)
+    throw FileError(path, "compressed data is truncated: " + std::to_string(compressed_size) +
+                              " compressed bytes cannot hold the " + std::to_string(expected) +
+                              " bytes the header needs");
+}
+
 namespace {
 template <typename T>
 void decode_as(const char* bytes, std::size_t count, bool swap, float* out) {

@@ -14,6 +14,9 @@ std::string read_file(const std::string& path, std::int64_t offset = 0, std::int
 // Inflates gzip/zlib data to exactly `expected` bytes; throws FileError naming `path` when the
 // stream is corrupt or shorter. Never allocates more than `expected`.
 std::string inflate(const std::string& compressed, std::size_t expected, const std::string& path);
+// Throws when `compressed_size` bytes of deflate data cannot inflate to `expected` bytes
+// (deflate gains at most about 1032:1): a corrupt header is refused before its buffer exists.
+void check_inflatable(const std::string& path, std::int64_t compressed_size, std::int64_t expected);
 // Converts `count` samples of `type` (with the given byte order) to float32.
 void decode_samples(const char* bytes, std::size_t count, ValueType type, bool big_endian,
                     float* out);

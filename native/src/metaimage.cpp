@@ -172,7 +172,7 @@ Volume read_metaimage(const std::string& path) {
   const auto header_size = numbers(path, "HeaderSize", field(h, "headersize", "0"), 1)[0];
   if (header_size == -1) {
     if (compressed) throw FileError(path, "HeaderSize = -1 with compressed data is not supported");
-    offset_bytes = fsize - bytes;
+    offset_bytes = std::max<std::int64_t>(fsize - bytes, 0);
   } else if (header_size > 0) {
     offset_bytes = static_cast<std::int64_t>(header_size);  // from the data file's start, as MetaIO
   } else if (header_size != 0) {
@@ -191,6 +191,7 @@ Volume read_metaimage(const std::string& path) {
                                        std::to_string(std::max<std::int64_t>(avail, 0)) + " bytes");
     }
     if (zsize <= 0) throw FileError(data_path, "compressed data is missing");
+    check_inflatable(data_path, zsize, bytes);
     raw = inflate(read_file(data_path, offset_bytes, zsize), static_cast<std::size_t>(bytes), data_path);
   } else {
     if (avail < bytes)

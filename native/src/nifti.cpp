@@ -21,8 +21,6 @@ using namespace detail;
 namespace {
 
 constexpr std::size_t kHeaderBytes = 348;
-// Deflate never compresses better than about 1032:1; more output than that is a corrupt header.
-constexpr std::int64_t kMaxDeflateRatio = 1032;
 
 std::optional<ValueType> nifti_type(int datatype) {
   switch (datatype) {
@@ -191,10 +189,7 @@ Volume read_nifti(const std::string& path) {
   std::string raw;
   if (gz) {
     const std::int64_t needed = offset + bytes;
-    if (needed > kMaxDeflateRatio * static_cast<std::int64_t>(compressed.size()))
-      throw FileError(path, "compressed data is truncated: " + std::to_string(compressed.size()) +
-                                " compressed bytes cannot hold the " + std::to_string(needed) +
-                                " bytes the header needs");
+    check_inflatable(path, static_cast<std::int64_t>(compressed.size()), needed);
     raw = inflate(compressed, static_cast<std::size_t>(needed), path);
   } else {
     const std::int64_t avail = file_size(image_path) - offset;

@@ -266,6 +266,7 @@ Volume read_nrrd(const std::string& path) {
       }
     } else if (gzip) {
       const std::string z = read_file(file, off);
+      check_inflatable(file, static_cast<std::int64_t>(z.size()), static_cast<std::int64_t>(per_part));
       const std::string raw = inflate(z, per_part, file);
       decode_samples(raw.data(), n, *type, big, vol.values.data() + done);
     } else {

@@ -105,6 +105,8 @@ TEST(MetaImage, BadInputNamesTheFileAndTheProblem) {
         "compressed data");
   check("zsize.mha", header("MET_SHORT", false, "LOCAL", "CompressedData = True\nCompressedDataSize = 9999\n") + zdata,
         "CompressedDataSize");
+  check("bomb.mha", "NDims = 3\nDimSize = 1000 1000 1000\nElementType = MET_SHORT\nCompressedData = True\n"
+        "ElementDataFile = LOCAL\n" + zdata, "cannot hold");
   check("missing.mhd", header("MET_SHORT", false, "nowhere.raw"), "not found");
   check("type.mha", header("MET_FLOAT_ARRAY", false, "LOCAL") + data, "unsupported MetaImage ElementType");
   check("rgb.mha", header("MET_SHORT", false, "LOCAL", "ElementNumberOfChannels = 3\n") + data, "single-channel");
@@ -122,5 +124,6 @@ TEST(MetaImage, BadInputNamesTheFileAndTheProblem) {
   // The detached data file is named when it is the one at fault.
   write_bytes(dir + "/short.raw", data.substr(0, 8));
   check("short.mhd", header("MET_SHORT", false, "short.raw"), "truncated", "short.raw");
+  check("tail.mhd", header("MET_SHORT", false, "short.raw", "HeaderSize = -1\n"), "truncated", "short.raw");
   EXPECT_THROW(read_metaimage(dir + "/absent.mhd"), FileError);
 }
