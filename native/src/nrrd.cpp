@@ -233,6 +233,17 @@ Volume read_nrrd(const std::string& path) {
     throw FileError(path, std::to_string(parts.size()) + " data files do not divide " +
                               std::to_string(count) + " samples evenly");
   const std::size_t per_part = bytes / parts.size();
+  // Before allocating: each part must be long enough for its share (raw bytes, at least one
+  // character per ascii sample, what deflate could hold).
+  for (const auto& [file, offset] : parts) {
+    const std::int64_t avail = file_size(file) - offset;
+    const std::int64_t share = static_cast<std::int64_t>(ascii ? per_part / tsize : per_part);
+    if (gzip) check_inflatable(file, avail, share);
+    else if (avail < share)
+      throw FileError(file, "data is truncated: the header needs " + std::to_string(share) +
+                                (ascii ? " samples" : " bytes") + ", the file has " +
+                                std::to_string(std::max<std::int64_t>(avail, 0)) + " bytes");
+  }
   vol.values.resize(count);
   std::size_t done = 0;
   for (auto& [file, offset] : parts) {
@@ -266,7 +277,6 @@ Volume read_nrrd(const std::string& path) {
       }
     } else if (gzip) {
       const std::string z = read_file(file, off);
-      check_inflatable(file, static_cast<std::int64_t>(z.size()), static_cast<std::int64_t>(per_part));
       const std::string raw = inflate(z, per_part, file);
       decode_samples(raw.data(), n, *type, big, vol.values.data() + done);
     } else {

@@ -129,6 +129,9 @@ TEST(Nrrd, BadInputNamesTheFileAndTheProblem) {
   expect_error("bomb.nrrd",
                "NRRD0004\ntype: short\ndimension: 3\nsizes: 1000 1000 1000\nencoding: gzip\n\n" + gzip(data),
                "cannot hold");
+  expect_error("bigraw.nrrd",
+               "NRRD0004\ntype: short\ndimension: 3\nsizes: 1000 1000 1000\nencoding: raw\n\n" + data,
+               "truncated");
   expect_error("dims.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 4 0 2\nencoding: raw\n\n", "positive");
   expect_error("nosizes.nrrd", "NRRD0004\ntype: short\ndimension: 3\nencoding: raw\n\n", "'sizes'");
   EXPECT_THROW(read_nrrd(dir + "/absent.nrrd"), FileError);
