@@ -10,6 +10,7 @@
 #include <gdcmAttribute.h>
 #include <gdcmImageReader.h>
 #include <gdcmReader.h>
+#include <gdcmTrace.h>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 
@@ -190,6 +191,8 @@ std::string short_name(const std::string& file) { return fs::path(file).filename
 }  // namespace
 
 Volume read_dicom_series(const std::string& path) {
+  // Every GDCM failure becomes a FileError here; its own console chatter only confuses.
+  [[maybe_unused]] static const bool quiet = (gdcm::Trace::WarningOff(), gdcm::Trace::ErrorOff(), true);
   std::error_code ec;
   if (!fs::exists(path, ec)) throw FileError(path, "file not found");
   std::vector<Slice> slices;
@@ -200,7 +203,7 @@ Volume read_dicom_series(const std::string& path) {
     std::sort(files.begin(), files.end());
     for (const auto& f : files)
       if (auto s = read_slice_header(f)) slices.push_back(std::move(*s));
-    if (slices.empty()) throw FileError(path, "the folder holds no DICOM images");
+    if (slices.empty()) throw FileError(path, "the folder holds no DICOM images (subfolders are not searched)");
   } else {
     auto s = read_slice_header(path);
     if (!s) throw FileError(path, "not a DICOM image");
