@@ -93,7 +93,11 @@ std::optional<Slice> read_slice_header(const std::string& file) {
   s.rows = rows.GetValue();
   s.columns = columns.GetValue();
   const std::string frames = text(ds, 0x0028, 0x0008);
-  if (!frames.empty()) s.frames = static_cast<std::int64_t>(parse_numbers(file, "NumberOfFrames", frames).at(0));
+  if (!frames.empty()) {
+    const auto n = parse_numbers(file, "NumberOfFrames", frames);
+    if (n.size() != 1 || !(n[0] >= 1)) throw FileError(file, "bad DICOM NumberOfFrames '" + frames + "'");
+    s.frames = static_cast<std::int64_t>(n[0]);
+  }
   s.series_uid = text(ds, 0x0020, 0x000e);
   s.modality = text(ds, 0x0008, 0x0060);
   const auto ipp = decimals(file, ds, 0x0020, 0x0032, "ImagePositionPatient", 3);
@@ -123,7 +127,8 @@ std::optional<Slice> read_slice_header(const std::string& file) {
   if (!thickness.empty()) s.thickness = thickness[0];
   // GDCM pads native pixel data that stops early ("use file at own risk"): refuse it here,
   // where the reader stands at the pixel data's value.
-  if (!reader.GetFile().GetHeader().GetDataSetTransferSyntax().IsEncapsulated()) {
+  const gdcm::TransferSyntax syntax = reader.GetFile().GetHeader().GetDataSetTransferSyntax();
+  if (!syntax.IsEncapsulated() && syntax != gdcm::TransferSyntax::DeflatedExplicitVRLittleEndian) {
     gdcm::Attribute<0x0028, 0x0100> bits_allocated;
     bits_allocated.SetFromDataSet(ds);
     const std::int64_t needed = s.rows * s.columns * s.frames * bits_allocated.GetValue() / 8;
@@ -219,10 +224,10 @@ Volume read_dicom_series(const std::string& path) {
                               " DICOM series (SeriesInstanceUID " + uids +
                               "); put each series in its own folder");
   }
-  const Slice& first = slices.front();
-  if (first.frames > 1 && slices.size() > 1)
-    throw FileError(path, "a series of multi-frame DICOM files is not supported");
+  const Slice first = slices.front();  // a copy: the sort below reorders slices
   for (const auto& s : slices) {
+    if (s.frames > 1 && slices.size() > 1)
+      throw FileError(s.file, "a series of multi-frame DICOM files is not supported");
     if (s.rows != first.rows || s.columns != first.columns)
       throw FileError(s.file, "image size " + std::to_string(s.columns) + "x" + std::to_string(s.rows) +
                                   " differs from the series' " + std::to_string(first.columns) + "x" +
