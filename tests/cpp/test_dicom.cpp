@@ -4,6 +4,8 @@
 #include <sinew/error.h>
 #include <sinew/io.h>
 
+#include <Eigen/LU>
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -145,4 +147,28 @@ TEST(Dicom, BadFoldersAndFiles) {
   write_bytes(junk + "/x.dcm", std::string(128, '\0') + "DICM" + std::string(40, '\xff'));
   expect_file_error(read_dicom_series, junk + "/x.dcm", "DICOM");
   EXPECT_THROW(read_dicom_series(dir + "/absent"), FileError);
+}
+
+// TotalSegmentator's labels of this series (a NIfTI, RAS) must land on tissue of the DICOM
+// volume (LPS) through both affines: checks the geometry of both readers end to end.
+TEST(Dicom, NiftiLabelsLandOnTheSeriesTissue) {
+  Volume ct = read_dicom_series(shared_data(kTotalSeg));
+  Volume seg = read_volume(shared_data("totalseg_abdomen/example_seg_dicom.nii.gz"));
+  Eigen::Matrix4d ras_to_lps = Eigen::Matrix4d::Identity();
+  ras_to_lps(0, 0) = ras_to_lps(1, 1) = -1;
+  const Eigen::Matrix4d seg_to_ct = ct.index_to_world.inverse() * ras_to_lps * seg.index_to_world;
+  std::size_t labelled = 0, tissue = 0;
+  for (std::int64_t k = 0; k < seg.dims[2]; ++k)
+    for (std::int64_t j = 0; j < seg.dims[1]; ++j)
+      for (std::int64_t i = 0; i < seg.dims[0]; ++i) {
+        if (seg.at(i, j, k) == 0) continue;
+        const Eigen::Vector4d c = seg_to_ct * Eigen::Vector4d(double(i), double(j), double(k), 1);
+        const Eigen::Vector3d r = c.head<3>().array().round();
+        ASSERT_LT((c.head<3>() - r).norm(), 1e-6) << "grids do not line up";
+        ASSERT_TRUE(r.minCoeff() >= 0 && r[0] < ct.dims[0] && r[1] < ct.dims[1] && r[2] < ct.dims[2]);
+        ++labelled;
+        tissue += ct.at(std::int64_t(r[0]), std::int64_t(r[1]), std::int64_t(r[2])) > -200;
+      }
+  EXPECT_GT(labelled, 100000u);
+  EXPECT_GT(double(tissue) / double(labelled), 0.95);
 }
