@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <unistd.h>
 
 namespace sinew::detail {
@@ -82,6 +83,14 @@ std::string inflate(const std::string& compressed, std::size_t expected, const s
   return out;
 }
 
+void check_inflatable(const std::string& path, std::int64_t compressed_size, std::int64_t expected) {
+  constexpr std::int64_t kMaxDeflateRatio = 1032;
+  if (expected > kMaxDeflateRatio * compressed_size)
+    throw FileError(path, "compressed data is truncated: " + std::to_string(compressed_size) +
+                              " compressed bytes cannot hold the " + std::to_string(expected) +
+                              " bytes the header needs");
+}
+
 namespace {
 template <typename T>
 void decode_as(const char* bytes, std::size_t count, bool swap, float* out) {
@@ -130,6 +139,23 @@ void write_atomically(const std::string& path,
     fs::remove(tmp, ec);
     throw FileError(path, "cannot move the written file into place: " + ec.message());
   }
+}
+
+std::vector<double> parse_numbers(const std::string& path, const std::string& field,
+                                  const std::string& text) {
+  std::vector<double> out;
+  std::istringstream in(text);
+  std::string tok;
+  while (in >> tok) {
+    try {
+      std::size_t used = 0;
+      out.push_back(std::stod(tok, &used));
+      if (used != tok.size()) throw std::invalid_argument(tok);
+    } catch (const std::exception&) {
+      throw FileError(path, "field '" + field + "' has a bad number '" + tok + "'");
+    }
+  }
+  return out;
 }
 
 std::string lower(std::string s) {
