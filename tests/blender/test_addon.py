@@ -140,3 +140,17 @@ def test_addon_zip_installs_and_enables(tmp_path):
     line = [l for l in out.stdout.splitlines() if l.startswith("SINEW_OK")]
     assert line, out.stdout + out.stderr
     assert str(tmp_path / "scripts") in line[0] and line[0].endswith("True")
+
+
+@pytest.mark.parametrize("rel, dims", [
+    ("totalseg_abdomen/example_ct_sm.nii.gz", (122, 101, 30)),
+    ("totalseg_abdomen/example_ct_dicom/", (512, 512, 20)),  # a folder picked in the browser
+])
+def test_import_other_formats(addon, rel, dims):
+    from conftest import SHARED_DATA
+
+    assert bpy.ops.sinew.import_ct(filepath=os.path.join(SHARED_DATA, rel)) == {"FINISHED"}
+    obj = bpy.context.active_object
+    assert tuple(obj.sinew_ct.dims) == dims
+    obj.data.grids.load()
+    assert obj.data.grids.is_loaded
