@@ -36,7 +36,9 @@ def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
     obj = bpy.data.objects.new(name, data)
     obj.scale = (MM_TO_M,) * 3
     spacing = list(volume.spacing)
-    mat = materials.create_ct_material(f"{name} CT", io.CT_GRID, tf_spec, min(spacing), offset)
+    # Densities in world space, as EEVEE's viewport uses them; Cycles' default is object space.
+    data.render.space = "WORLD"
+    mat = materials.create_ct_material(f"{name} CT", io.CT_GRID, tf_spec, min(spacing) * MM_TO_M, offset)
     data.materials.append(mat)
     s = obj.sinew_ct
     s.is_ct = True

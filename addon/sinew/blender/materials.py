@@ -22,8 +22,8 @@ def _node(nodes, kind, name, location):
 
 def create_ct_material(name, grid, tf_spec, voxel_size, value_offset):
     """A volume material reading `grid` (values stored minus `value_offset`). voxel_size is
-    one voxel's length in the grid's object space, where Cycles integrates volume density:
-    it turns the ramp's per-voxel opacity into a density per unit length."""
+    one voxel's length in Blender units: it turns the ramp's per-voxel opacity into a
+    density per unit length."""
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
