@@ -49,6 +49,20 @@ def open_sidebar_tab(area, tab, tabs=("Item", "Tool", "View", "Sinew")):
     yield 0.4
 
 
+def key(window, region, key_type, ctrl=False, shift=False):
+    """A key stroke with the mouse over `region`, modifiers held as a user holds them."""
+    x, y = region.x + region.width // 2, region.y + region.height // 2
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    mods = [m for m, on in (("LEFT_CTRL", ctrl), ("LEFT_SHIFT", shift)) if on]
+    for m in mods:
+        window.event_simulate(type=m, value="PRESS", x=x, y=y)
+    window.event_simulate(type=key_type, value="PRESS", x=x, y=y, ctrl=ctrl, shift=shift)
+    window.event_simulate(type=key_type, value="RELEASE", x=x, y=y, ctrl=ctrl, shift=shift)
+    for m in reversed(mods):
+        window.event_simulate(type=m, value="RELEASE", x=x, y=y)
+    yield 0.2
+
+
 def screenshot(name):
     os.makedirs(SCREENSHOTS, exist_ok=True)
     path = os.path.join(SCREENSHOTS, name)
