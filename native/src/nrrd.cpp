@@ -50,23 +50,6 @@ std::optional<ValueType> nrrd_type(const std::string& name) {
   return it->second;
 }
 
-std::vector<double> parse_numbers(const std::string& path, const std::string& field,
-                                  const std::string& text) {
-  std::vector<double> out;
-  std::istringstream in(text);
-  std::string tok;
-  while (in >> tok) {
-    try {
-      std::size_t used = 0;
-      out.push_back(std::stod(tok, &used));
-      if (used != tok.size()) throw std::invalid_argument(tok);
-    } catch (const std::exception&) {
-      throw FileError(path, "field '" + field + "' has a bad number '" + tok + "'");
-    }
-  }
-  return out;
-}
-
 // "(1,0,0) (0,1,0) none" -> vectors (none -> empty).
 std::vector<std::vector<double>> parse_vectors(const std::string& path, const std::string& field,
                                                const std::string& text) {
@@ -250,6 +233,17 @@ Volume read_nrrd(const std::string& path) {
     throw FileError(path, std::to_string(parts.size()) + " data files do not divide " +
                               std::to_string(count) + " samples evenly");
   const std::size_t per_part = bytes / parts.size();
+  // Before allocating: each part must be long enough for its share (raw bytes, at least one
+  // character per ascii sample, what deflate could hold).
+  for (const auto& [file, offset] : parts) {
+    const std::int64_t avail = file_size(file) - offset;
+    const std::int64_t share = static_cast<std::int64_t>(ascii ? per_part / tsize : per_part);
+    if (gzip) check_inflatable(file, avail, share);
+    else if (avail < share)
+      throw FileError(file, "data is truncated: the header needs " + std::to_string(share) +
+                                (ascii ? " samples" : " bytes") + ", the file has " +
+                                std::to_string(std::max<std::int64_t>(avail, 0)) + " bytes");
+  }
   vol.values.resize(count);
   std::size_t done = 0;
   for (auto& [file, offset] : parts) {
