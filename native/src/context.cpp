@@ -67,9 +67,14 @@ bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& o
                         bd = L.index_dir(d * sh.binormal[i]);
   thread_local std::vector<Eigen::Vector3d> dirs;
   dirs.resize(angles + 1);
+  // Angles by rotation recurrence: trigonometric calls would cost more than the lookups.
+  const double cd = std::cos(M_PI / angles), sd = std::sin(M_PI / angles);
+  double ca = std::cos(a0), sa = std::sin(a0);
   for (int k = 0; k <= angles; ++k) {
-    const double a = a0 + M_PI * k / angles;
-    dirs[k] = std::cos(a) * nw + std::sin(a) * bd;
+    dirs[k] = ca * nw + sa * bd;
+    const double c2 = ca * cd - sa * sd;
+    sa = sa * cd + ca * sd;
+    ca = c2;
   }
   auto index_point = [&](double r, int k) { return Eigen::Vector3d(c + r * dirs[k]); };
   auto point = [&](double r, int k) { return sh.cross_section_point(i, r, a0 + M_PI * k / angles); };
@@ -86,9 +91,15 @@ bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& o
   // Shrink the path inwards, half a voxel at a time, until it is clear at two successive
   // radii (a margin for the paths between sampled angles); report the inner one.
   const int radial = std::max(2, int(std::ceil(r_max / step)));
+  // A ring that collides usually does so at the angle where the last one did: try it first.
+  int last = hit_k;
   auto ring_clear = [&](int s) {
+    if (!ok(L.at_index(index_point(double(s) / radial, last)))) return false;
     for (int k = 0; k <= angles; ++k)
-      if (!ok(L.at_index(index_point(double(s) / radial, k)))) return false;
+      if (!ok(L.at_index(index_point(double(s) / radial, k)))) {
+        last = k;
+        return false;
+      }
     return true;
   };
   double safe = 0.0;
