@@ -235,3 +235,33 @@ TEST(Voxelize, BadSettingsAreErrors) {
   const FiberBundle far = polyline({{100, 100, 100}, {120, 100, 100}});
   EXPECT_EQ(voxelize_fibers({far}, cube(8), {}).active_voxels(), 0u);
 }
+
+TEST(Voxelize, DistancesAreWorldDistancesUnderAnAnisotropicRotatedAffine) {
+  VoxelSpace space;
+  space.dims = {40, 40, 24};
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.6, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  space.index_to_world.topLeftCorner<3, 3>() = R * Eigen::Vector3d(0.5, 0.5, 1.25).asDiagonal();
+  space.index_to_world.block<3, 1>(0, 3) = Eigen::Vector3d(100, -20, 7);
+  auto world = [&](double i, double j, double k) {
+    return Eigen::Vector3d((space.index_to_world * Eigen::Vector4d(i, j, k, 1)).head<3>());
+  };
+  const Eigen::Vector3d a = world(8, 10, 6), b = world(30, 28, 17);
+  VoxelizeSettings st;
+  st.line_width_voxels = 6;  // radius 3 voxels of the smallest edge: 1.5 mm
+  const MuscleVolume mv = voxelize_fibers({polyline({a, b})}, space, st);
+  const double radius = 1.5, s = 6.0 / 5.0 * 0.5;
+  std::uint64_t inside = 0;
+  for (int k = 0; k < 24; ++k)
+    for (int j = 0; j < 40; ++j)
+      for (int i = 0; i < 40; ++i) {
+        const double d = segment_distance(world(i, j, k), a, b);
+        if (d < radius - 1e-4) {
+          ++inside;
+          ASSERT_NEAR(mv.muscle(i, j, k), std::exp(-d * d / (2 * s * s)), 1e-5);
+        } else if (d > radius + 1e-4) {
+          ASSERT_EQ(mv.muscle(i, j, k), 0.0f);
+        }
+      }
+  EXPECT_GT(inside, 300u);
+  EXPECT_NEAR(double(mv.active_voxels()), double(inside), 0.01 * inside);
+}
