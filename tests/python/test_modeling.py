@@ -152,3 +152,33 @@ def test_bad_sessions_give_clear_errors(ct, tmp_path):
         modeling.model_session_muscles(session(plane={"origin": [181, 313, 330], "u": [0, 0, 1], "v": [0, 0, 2]}),
                                        ct, None, str(tmp_path), "out")
     assert modeling.model_session_muscles({"muscles": []}, ct, None, str(tmp_path), "out")["muscles"] == []
+
+
+def test_context_plane_carries_a_muscle_that_fits_its_region():
+    z, y, x = np.mgrid[0:60, 0:40, 0:40]
+    blob = ((x - 20) / 8.0) ** 2 + ((y - 20) / 5.0) ** 2 + ((z - 30) / 25.0) ** 2 <= 1.0
+    labels = sinew.Volume(np.where(blob, 2.0, 0.0).astype(np.float32))
+    ctx = sinew.region_context(labels, 2, [20.0, 20.0, 30.0])
+    assert ctx.voxel_count == int(blob.sum())
+    np.testing.assert_allclose(ctx.centroid, [20, 20, 30], atol=0.05)
+    assert abs(ctx.axes[2, 0]) > 0.999  # long axis along z
+    assert abs(ctx.axes[0, 1]) > 0.999  # then x, the wider side
+    plane = ctx.plane
+    s = np.linspace(-15.0, 15.0, 30)
+    w = 3.0 * np.cos(s / 20.0)
+    strokes = [np.array([plane.to_world([si, wi]) for si, wi in zip(s, w)]),
+               np.array([plane.to_world([si, -wi]) for si, wi in zip(s, w)])]
+    spec = sinew.muscle_from_strokes("inside", plane, strokes)
+    spec.thickness = 0.5
+    shape = sinew.build_shape(spec)
+    assert sinew.check_muscle_penetration(spec, shape, labels, [2]).ok
+    wide = spec.scaled(3.0, ctx.centroid)
+    result = sinew.check_muscle_penetration(wide, sinew.build_shape(wide), labels, [2])
+    assert not result.ok and 0 in result.hit_labels  # air beside the blob (-1: past the volume)
+    moved = spec.translated([0.0, 0.0, 5.0])
+    np.testing.assert_allclose(sinew.build_shape(moved).axis, shape.axis + [0, 0, 5], atol=1e-9)
+    turned = spec.rotated(np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), ctx.centroid)
+    assert sinew.build_shape(turned).stations == shape.stations
+    clone = spec.copy()
+    clone.name = "clone"
+    assert spec.name == "inside"
