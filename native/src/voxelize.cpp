@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <sstream>
 
 namespace sinew {
@@ -156,8 +157,8 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
   using FloatLeaf = openvdb::FloatTree::LeafNodeType;
   using VecLeaf = openvdb::Vec3STree::LeafNodeType;
   struct BrickOut {
-    std::vector<FloatLeaf*> muscle, tendon;
-    std::vector<VecLeaf*> dir;
+    std::vector<std::unique_ptr<FloatLeaf>> muscle, tendon;
+    std::vector<std::unique_ptr<VecLeaf>> dir;
   };
   std::vector<BrickOut> out(busy.size());
   tbb::enumerable_thread_specific<Scratch> scratch;
@@ -184,10 +185,11 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
       const int y0 = std::max(s.lo[1], oy), y1 = std::min(s.hi[1], oy + kBrick - 1);
       const int z0 = std::max(s.lo[2], oz), z1 = std::min(s.hi[2], oz + kBrick - 1);
       const float dx = float(s.d.x()), dy = float(s.d.y()), dz = float(s.d.z()), il = float(s.inv_len2);
+      const Eigen::Vector3d w00 = L * Eigen::Vector3d(x0, y0, z0) + t0 - s.p0;
       for (int z = z0; z <= z1; ++z)
         for (int y = y0; y <= y1; ++y) {
           // Voxel minus segment start, in world units, at the row's first voxel.
-          const Eigen::Vector3d w = L * Eigen::Vector3d(x0, y, z) + t0 - s.p0;
+          const Eigen::Vector3d w = w00 + double(y - y0) * L.col(1) + double(z - z0) * L.col(2);
           const float bx = float(w.x()), by = float(w.y()), bz = float(w.z());
           const std::size_t row = std::size_t(((z - oz) * kBrick + (y - oy)) * kBrick + (x0 - ox));
           const int len = x1 - x0 + 1;
@@ -219,9 +221,8 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
       for (int ly = 0; ly < per; ++ly)
         for (int lx = 0; lx < per; ++lx) {
           const openvdb::Coord origin(ox + lx * kLeaf, oy + ly * kLeaf, oz + lz * kLeaf);
-          FloatLeaf* m = nullptr;
-          FloatLeaf* t = nullptr;
-          VecLeaf* d = nullptr;
+          std::unique_ptr<FloatLeaf> m, t;
+          std::unique_ptr<VecLeaf> d;
           for (int z = 0; z < kLeaf; ++z)
             for (int y = 0; y < kLeaf; ++y)
               for (int x = 0; x < kLeaf; ++x) {
@@ -231,19 +232,19 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
                 const openvdb::Index off = FloatLeaf::coordToOffset(ijk);
                 if (seg[cell] != kNone) {
                   if (!m) {
-                    m = new FloatLeaf(origin, 0.0f, false);
-                    d = new VecLeaf(origin, openvdb::Vec3s(0.0f), false);
+                    m = std::make_unique<FloatLeaf>(origin, 0.0f, false);
+                    d = std::make_unique<VecLeaf>(origin, openvdb::Vec3s(0.0f), false);
                   }
                   m->setValueOn(off, float(std::exp(-double(d2[cell]) * inv2s2)));
                   d->setValueOn(off, segs[seg[cell]].unit);
                 }
                 if (td2[cell] < r2) {
-                  if (!t) t = new FloatLeaf(origin, 0.0f, false);
+                  if (!t) t = std::make_unique<FloatLeaf>(origin, 0.0f, false);
                   t->setValueOn(off, float(std::exp(-double(td2[cell]) * inv2s2)));
                 }
               }
-          if (m) bo.muscle.push_back(m), bo.dir.push_back(d);
-          if (t) bo.tendon.push_back(t);
+          if (m) bo.muscle.push_back(std::move(m)), bo.dir.push_back(std::move(d));
+          if (t) bo.tendon.push_back(std::move(t));
         }
   };
   auto run = [&] {
@@ -263,9 +264,9 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
   g->tendon = openvdb::FloatGrid::create(0.0f);
   g->fiber_direction = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
   for (auto& bo : out) {  // bricks are disjoint, so leaves go in without conflicts
-    for (auto* l : bo.muscle) g->muscle->tree().addLeaf(l);
-    for (auto* l : bo.tendon) g->tendon->tree().addLeaf(l);
-    for (auto* l : bo.dir) g->fiber_direction->tree().addLeaf(l);
+    for (auto& l : bo.muscle) g->muscle->tree().addLeaf(l.release());
+    for (auto& l : bo.tendon) g->tendon->tree().addLeaf(l.release());
+    for (auto& l : bo.dir) g->fiber_direction->tree().addLeaf(l.release());
   }
   const auto xf = detail::to_transform(space.index_to_world);
   g->muscle->setTransform(xf);
