@@ -61,7 +61,7 @@ bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& o
   const double r_max = std::max(w, d);
   const int angles = std::max(8, int(std::ceil(M_PI * r_max / step)));
   const double a0 = side > 0 ? -0.5 * M_PI : 0.5 * M_PI;
-  // Work in index coordinates with the angles' cosines and sines tabled: the radial search
+  // Work in index coordinates with the angles tabled: the inward search
   // below looks up thousands of points per station.
   const Eigen::Vector3d c = L.index_of(sh.axis[i]), nw = L.index_dir(w * sh.normal[i]),
                         bd = L.index_dir(d * sh.binormal[i]);
