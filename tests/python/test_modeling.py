@@ -182,3 +182,23 @@ def test_context_plane_carries_a_muscle_that_fits_its_region():
     clone = spec.copy()
     clone.name = "clone"
     assert spec.name == "inside"
+
+
+def test_demo_muscle_session(ct, tmp_path):
+    from conftest import ROOT
+
+    path = os.path.join(ROOT, "data", "demo", "leg_muscles_session.json")
+    with open(path) as f:
+        s = json.load(f)
+    report = modeling.model_session_muscles(s, ct, hu_labels(ct), os.path.dirname(path), str(tmp_path))
+    assert [m["name"] for m in report["muscles"]] == ["gastrocnemius_lateral", "gastrocnemius_medial"]
+    # Upsampled twice: half-millimetre muscle grids.
+    assert report["muscle_volume"]["voxel_size"] == [0.5, 0.5, 0.5]
+    assert report["muscle_volume"]["dims"] == [2 * d for d in ct.dims]
+    for m in report["muscles"]:
+        assert 3 not in m["penetration"]["hit_labels"]  # clear of bone in the HU labels
+    for name, pts, tendon in modeling.read_fibers_json(report["files"]["fibers"]):
+        assert pts.shape == (400, 128, 3)
+        # Strokes run from the knee down: the rear tendon (Achilles) is the distal fifth.
+        assert pts[:, -1, 2].max() < pts[:, 0, 2].min()
+        assert tendon[:, -1].all() and not tendon[:, :100].any()
