@@ -1,0 +1,65 @@
+#pragma once
+// Seeded statistical region merging (Nock, Nielsen 2004) in 3D: every voxel starts as a
+// region; 6-neighbour edges are visited in increasing order of their larger channel
+// difference (scalar value, gradient magnitude; both quantised to g = 256 levels) and two
+// regions merge when the SRM predicate holds on both channels. Seeds carry region ids:
+// regions with different ids never merge, a merge with one seeded region takes its id.
+#include <sinew/volume.h>
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace sinew {
+
+struct Seed {
+  std::int64_t voxel;  // linear index, x fastest
+  int region;          // 1..255
+};
+
+struct RegionMergingParams {
+  double q = 32;                // SRM complexity: larger Q, more and smaller regions
+  bool fill_unseeded = false;   // give unseeded regions the id of their most similar neighbour
+  std::size_t edge_buffer = 0;  // edges held at once (0: one per voxel); fewer means more passes
+};
+
+struct RegionMergingResult {
+  std::vector<std::uint8_t> labels;  // per voxel: region id or 0 (unclassified)
+  std::size_t merges = 0;
+  std::size_t regions = 0;           // regions left (NaN voxels excluded)
+  std::size_t passes = 0;            // scans over the voxels to enumerate sorted edges
+  std::size_t bytes = 0;             // peak working memory, channels included
+};
+
+// The SRM merge predicate for one channel: (m1 - m2)^2 <= b^2(n1) + b^2(n2), with
+// b^2(n) = g^2 / (2 Q n) (min(g, n) ln(1 + n) + 2 ln(6 N)) and N the voxel count.
+double srm_b2(double n, double q, double voxels, double g = 256);
+
+class RegionMerging {
+ public:
+  // Quantises the volume once (values linearly from [value_low, value_high], gradient
+  // magnitude by central differences of the quantised values); value_low >= value_high
+  // takes the finite value range. NaN voxels never merge and stay 0.
+  RegionMerging(const Volume& volume, float value_low = 0, float value_high = 0);
+
+  RegionMergingResult run(const std::vector<Seed>& seeds, const RegionMergingParams& params = {}) const;
+
+  const std::vector<std::uint8_t>& value_channel() const { return value_; }
+  const std::vector<std::uint8_t>& gradient_channel() const { return gradient_; }
+  std::array<float, 2> value_range() const { return {low_, high_}; }
+  std::array<std::int64_t, 3> dims() const { return dims_; }
+
+ private:
+  template <typename F>
+  std::size_t for_each_sorted_edge(std::vector<std::uint32_t>& buffer, F&& visit) const;
+  int key(std::size_t v, std::size_t w) const;
+
+  std::array<std::int64_t, 3> dims_;
+  std::size_t n_;
+  float low_, high_;
+  std::vector<std::uint8_t> value_, gradient_;
+  std::vector<bool> nan_;  // empty when the volume has no NaN
+  std::array<std::size_t, 256> counts_{};  // edges per key
+};
+
+}  // namespace sinew

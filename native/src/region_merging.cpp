@@ -1,0 +1,215 @@
+#include <sinew/error.h>
+#include <sinew/region_merging.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+namespace sinew {
+
+double srm_b2(double n, double q, double voxels, double g) {
+  return g * g / (2.0 * q * n) * (std::min(g, n) * std::log1p(n) + 2.0 * std::log(6.0 * voxels));
+}
+
+RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
+    : dims_(v.dims), n_(v.voxel_count()), low_(lo), high_(hi) {
+  if (n_ == 0 || v.values.size() != n_) throw Error("region merging: the volume is empty");
+  // Edges are numbered voxel * 3 + axis in 32 bits.
+  if (n_ * 3 >= (std::size_t(1) << 32))
+    throw Error("region merging: volumes above 1.4 billion voxels are not supported");
+  bool any_nan = false;
+  float vmin = std::numeric_limits<float>::infinity(), vmax = -vmin;
+  for (float x : v.values) {
+    if (!std::isfinite(x)) { any_nan = true; continue; }
+    vmin = std::min(vmin, x);
+    vmax = std::max(vmax, x);
+  }
+  if (!(vmax >= vmin)) throw Error("region merging: the volume has no finite value");
+  if (!(high_ > low_)) low_ = vmin, high_ = vmax > vmin ? vmax : vmin + 1;
+  if (any_nan) {
+    nan_.assign(n_, false);
+    for (std::size_t i = 0; i < n_; ++i) nan_[i] = !std::isfinite(v.values[i]);
+  }
+  value_.resize(n_);
+  const float scale = 255.0f / (high_ - low_);
+  tbb::parallel_for(std::size_t(0), n_, [&](std::size_t i) {
+    const float x = v.values[i];
+    value_[i] = std::isfinite(x) ? std::uint8_t(std::lround(std::clamp((x - low_) * scale, 0.0f, 255.0f))) : 0;
+  });
+  gradient_.resize(n_);
+  const std::int64_t nx = dims_[0], ny = dims_[1], nz = dims_[2];
+  tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, nz), [&](const auto& r) {
+    for (std::int64_t k = r.begin(); k < r.end(); ++k)
+      for (std::int64_t j = 0; j < ny; ++j)
+        for (std::int64_t i = 0; i < nx; ++i) {
+          const std::int64_t c[3] = {i, j, k}, stride[3] = {1, nx, nx * ny};
+          const std::size_t idx = v.index(i, j, k);
+          double g2 = 0;
+          for (int a = 0; a < 3; ++a) {
+            // Central differences, one-sided at the border.
+            const std::int64_t lo_c = std::max<std::int64_t>(c[a] - 1, 0), hi_c = std::min(c[a] + 1, dims_[a] - 1);
+            if (hi_c == lo_c) continue;
+            const double d = (double(value_[idx + (hi_c - c[a]) * stride[a]]) -
+                              double(value_[idx - (c[a] - lo_c) * stride[a]])) / double(hi_c - lo_c);
+            g2 += d * d;
+          }
+          gradient_[idx] = std::uint8_t(std::min(255.0, std::round(std::sqrt(g2))));
+        }
+  });
+  // Edge counts per key, for the bucket sort.
+  for (std::int64_t k = 0; k < nz; ++k)
+    for (std::int64_t j = 0; j < ny; ++j)
+      for (std::int64_t i = 0; i < nx; ++i) {
+        const std::size_t idx = v.index(i, j, k);
+        if (!nan_.empty() && nan_[idx]) continue;
+        if (i + 1 < nx && (nan_.empty() || !nan_[idx + 1])) ++counts_[key(idx, idx + 1)];
+        if (j + 1 < ny && (nan_.empty() || !nan_[idx + nx])) ++counts_[key(idx, idx + nx)];
+        if (k + 1 < nz && (nan_.empty() || !nan_[idx + nx * ny])) ++counts_[key(idx, idx + nx * ny)];
+      }
+}
+
+int RegionMerging::key(std::size_t v, std::size_t w) const {
+  return std::max(std::abs(int(value_[v]) - int(value_[w])), std::abs(int(gradient_[v]) - int(gradient_[w])));
+}
+
+// Calls visit(v, w) for every edge in increasing key order. The edges of a group of keys
+// are bucket-sorted into `buffer` in one scan over the voxels; a key with more edges than
+// the buffer holds is streamed in voxel order over several buffer fills. Returns the number
+// of scans.
+template <typename F>
+std::size_t RegionMerging::for_each_sorted_edge(std::vector<std::uint32_t>& buffer, F&& visit) const {
+  const std::int64_t nx = dims_[0], ny = dims_[1], nz = dims_[2];
+  const std::size_t stride[3] = {1, std::size_t(nx), std::size_t(nx * ny)};
+  const std::size_t cap = buffer.size();
+  auto each_edge = [&](std::size_t idx, std::int64_t i, std::int64_t j, std::int64_t k, auto&& fn) {
+    if (!nan_.empty() && nan_[idx]) return;
+    const bool has[3] = {i + 1 < nx, j + 1 < ny, k + 1 < nz};
+    for (int a = 0; a < 3; ++a)
+      if (has[a] && (nan_.empty() || !nan_[idx + stride[a]])) fn(idx, a, key(idx, idx + stride[a]));
+  };
+  auto process = [&](std::size_t count) {
+    for (std::size_t e = 0; e < count; ++e) {
+      const std::size_t v = buffer[e] / 3;
+      visit(v, v + stride[buffer[e] % 3]);
+    }
+  };
+  std::size_t scans = 0;
+  int kb = 0;
+  while (kb < 256) {
+    if (counts_[kb] > cap) {
+      // Stream one large key: fill, process, continue from the voxel where the fill stopped.
+      std::size_t filled = 0;
+      for (std::int64_t k = 0; k < nz; ++k)
+        for (std::int64_t j = 0; j < ny; ++j)
+          for (std::int64_t i = 0; i < nx; ++i) {
+            if (filled + 3 > cap) process(filled), filled = 0;
+            each_edge(stride[2] * k + stride[1] * j + i, i, j, k, [&](std::size_t idx, int a, int key) {
+              if (key == kb) buffer[filled++] = std::uint32_t(idx * 3 + a);
+            });
+          }
+      process(filled);
+      ++scans;
+      ++kb;
+      continue;
+    }
+    int ke = kb;
+    std::size_t total = 0;
+    std::array<std::size_t, 257> offset{};
+    while (ke < 256 && total + counts_[ke] <= cap) offset[ke] = total, total += counts_[ke++];
+    if (total > 0) {
+      for (std::int64_t k = 0; k < nz; ++k)
+        for (std::int64_t j = 0; j < ny; ++j)
+          for (std::int64_t i = 0; i < nx; ++i)
+            each_edge(stride[2] * k + stride[1] * j + i, i, j, k, [&](std::size_t idx, int a, int key) {
+              if (key >= kb && key < ke) buffer[offset[key]++] = std::uint32_t(idx * 3 + a);
+            });
+      process(total);
+      ++scans;
+    }
+    kb = ke;
+  }
+  return scans;
+}
+
+RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const RegionMergingParams& p) const {
+  if (!(p.q > 0)) throw Error("region merging: Q must be positive");
+  RegionMergingResult res;
+  res.labels.assign(n_, 0);
+  for (const Seed& s : seeds) {
+    if (s.voxel < 0 || std::size_t(s.voxel) >= n_)
+      throw Error("region merging: seed voxel " + std::to_string(s.voxel) + " lies outside the volume");
+    if (s.region < 1 || s.region > 255)
+      throw Error("region merging: seed region ids must lie in 1..255, got " + std::to_string(s.region));
+    auto& l = res.labels[s.voxel];
+    if (l != 0 && l != s.region)
+      throw Error("region merging: voxel " + std::to_string(s.voxel) + " is seeded with regions " +
+                  std::to_string(l) + " and " + std::to_string(s.region));
+    if (!nan_.empty() && nan_[s.voxel]) continue;
+    l = std::uint8_t(s.region);
+  }
+  // Union-find: a root holds -size, others their parent. Means in 1/256 level fixed point.
+  std::vector<std::int32_t> parent(n_, -1);
+  std::vector<std::uint16_t> mean(2 * n_);
+  for (std::size_t i = 0; i < n_; ++i) mean[2 * i] = std::uint16_t(value_[i] << 8), mean[2 * i + 1] = std::uint16_t(gradient_[i] << 8);
+  std::vector<std::uint32_t> buffer(std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, 64));
+  res.bytes = n_ * 2 + nan_.size() / 8 + parent.size() * 4 + mean.size() * 2 + res.labels.size() + buffer.size() * 4;
+
+  auto find = [&](std::size_t x) {
+    std::size_t r = x;
+    while (parent[r] >= 0) r = std::size_t(parent[r]);
+    while (parent[x] >= 0) {  // path compression
+      const std::size_t next = std::size_t(parent[x]);
+      parent[x] = std::int32_t(r);
+      x = next;
+    }
+    return r;
+  };
+  auto unite = [&](std::size_t a, std::size_t b) {  // a, b roots
+    std::int32_t na = -parent[a], nb = -parent[b];
+    if (na < nb) std::swap(a, b), std::swap(na, nb);  // union by size
+    for (int c = 0; c < 2; ++c)
+      mean[2 * a + c] = std::uint16_t((double(mean[2 * a + c]) * na + double(mean[2 * b + c]) * nb) / double(na + nb) + 0.5);
+    parent[a] = -(na + nb);
+    parent[b] = std::int32_t(a);
+    if (res.labels[a] == 0) res.labels[a] = res.labels[b];
+    ++res.merges;
+  };
+
+  // b^2 by region size; a table for the sizes that occur most.
+  const double N = double(n_);
+  std::vector<double> b2_table(4096);
+  for (std::size_t s = 1; s < b2_table.size(); ++s) b2_table[s] = srm_b2(double(s), p.q, N);
+  auto b2 = [&](std::int32_t size) { return std::size_t(size) < b2_table.size() ? b2_table[size] : srm_b2(size, p.q, N); };
+
+  res.passes = for_each_sorted_edge(buffer, [&](std::size_t v, std::size_t w) {
+    std::size_t a = find(v), b = find(w);
+    if (a == b) return;
+    const std::uint8_t la = res.labels[a], lb = res.labels[b];
+    if (la && lb && la != lb) return;
+    const double bound = b2(-parent[a]) + b2(-parent[b]);
+    for (int c = 0; c < 2; ++c) {
+      const double d = (double(mean[2 * a + c]) - double(mean[2 * b + c])) / 256.0;
+      if (d * d > bound) return;
+    }
+    unite(a, b);
+  });
+  if (p.fill_unseeded)
+    // Visiting edges again in order grows seeded regions into unseeded neighbours through
+    // their most similar boundaries first (a Kruskal-style flood).
+    res.passes += for_each_sorted_edge(buffer, [&](std::size_t v, std::size_t w) {
+      std::size_t a = find(v), b = find(w);
+      if (a != b && (res.labels[a] == 0 || res.labels[b] == 0)) unite(a, b);
+    });
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (!nan_.empty() && nan_[i]) continue;
+    if (parent[i] < 0) ++res.regions;
+    res.labels[i] = res.labels[find(i)];
+  }
+  return res;
+}
+
+}  // namespace sinew
