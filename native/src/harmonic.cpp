@@ -2,7 +2,8 @@
 #include <sinew/harmonic.h>
 
 #include <Eigen/Cholesky>
-#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -110,6 +111,49 @@ class KdTree {
   std::vector<Node> nodes_;
 };
 
+// Jacobi-preconditioned conjugate gradients for all right-hand sides at once, so each
+// iteration reads the matrix once (L is symmetric: its column j is its row j). A direct
+// factorisation of a kNN graph in colour space fills in badly: 83 ms for 5,000 points.
+Eigen::MatrixXd conjugate_gradients(const Eigen::SparseMatrix<double>& L, const Eigen::MatrixXd& B, double tol) {
+  using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const Eigen::Index n = L.rows(), m = B.cols();
+  const Eigen::VectorXd inv_diag = L.diagonal().cwiseInverse();
+  RowMat X = RowMat::Zero(n, m), R = B, Z = inv_diag.asDiagonal() * R, P = Z, Q(n, m);
+  Eigen::VectorXd rz = (R.cwiseProduct(Z)).colwise().sum().transpose();
+  const Eigen::VectorXd bnorm = B.colwise().norm().transpose();
+  const int max_iterations = std::max<int>(1000, int(2 * n));
+  for (int it = 0; it < max_iterations; ++it) {
+    const Eigen::VectorXd rnorm = R.colwise().norm().transpose();
+    if ((rnorm.array() <= tol * bnorm.array()).all()) return X;
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 512), [&](const auto& r) {
+      const int* outer = L.outerIndexPtr();
+      const int* inner = L.innerIndexPtr();
+      const double* val = L.valuePtr();
+      for (Eigen::Index j = r.begin(); j < r.end(); ++j) {
+        double* q = Q.data() + j * m;
+        std::fill(q, q + m, 0.0);
+        for (int e = outer[j]; e < outer[j + 1]; ++e) {
+          const double* pr = P.data() + Eigen::Index(inner[e]) * m;
+          for (Eigen::Index c = 0; c < m; ++c) q[c] += val[e] * pr[c];
+        }
+      }
+    });
+    const Eigen::VectorXd pq = (P.cwiseProduct(Q)).colwise().sum().transpose();
+    Eigen::VectorXd alpha(m);
+    for (Eigen::Index c = 0; c < m; ++c) alpha[c] = pq[c] > 0 ? rz[c] / pq[c] : 0.0;
+    X += P * alpha.asDiagonal();
+    R -= Q * alpha.asDiagonal();
+    Z = inv_diag.asDiagonal() * R;
+    const Eigen::VectorXd rz_new = (R.cwiseProduct(Z)).colwise().sum().transpose();
+    Eigen::VectorXd beta(m);
+    for (Eigen::Index c = 0; c < m; ++c) beta[c] = rz[c] > 0 ? rz_new[c] / rz[c] : 0.0;
+    P = Z + P * beta.asDiagonal();
+    rz = rz_new;
+  }
+  throw Error("harmonic classifier: conjugate gradients did not converge in " + std::to_string(max_iterations) +
+              " iterations");
+}
+
 int find_root(std::vector<int>& parent, int x) {
   while (parent[x] != x) x = parent[x] = parent[parent[x]];
   return x;
@@ -171,10 +215,11 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
       for (int j = i + 1; j < n; ++j) pairs.emplace_back(i, j);
   } else {
     const auto nb = k_nearest(X, std::min(p.knn, n - 1));
+    // Edge {i, j} when either is among the other's neighbours, emitted once.
     for (int i = 0; i < n; ++i)
-      for (int j : nb[i]) pairs.emplace_back(std::min(i, j), std::max(i, j));
-    std::sort(pairs.begin(), pairs.end());
-    pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+      for (int j : nb[i])
+        if (j > i || std::find(nb[j].begin(), nb[j].end(), i) == nb[j].end())
+          pairs.emplace_back(std::min(i, j), std::max(i, j));
   }
   std::vector<double> w(pairs.size());
   tbb::parallel_for(std::size_t(0), pairs.size(), [&](std::size_t e) { w[e] = weight(pairs[e].first, pairs[e].second); });
@@ -226,9 +271,8 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
     for (int r = 0; r < nr; ++r) off.emplace_back(r, r, degree[r]);
     Eigen::SparseMatrix<double> L(nr, nr);
     L.setFromTriplets(off.begin(), off.end());
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(L);
-    if (ldlt.info() != Eigen::Success) throw Error("harmonic classifier: the graph Laplacian is singular");
-    f = ldlt.solve(rhs);
+    L.makeCompressed();
+    f = conjugate_gradients(L, rhs, p.tolerance);
   }
 
   if (paper) {

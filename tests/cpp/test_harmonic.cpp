@@ -101,6 +101,7 @@ TEST(Harmonic, SparseCompleteGraphMatchesDense) {
   hp.sigma = 0.4;
   hp.dense_max = 0;
   hp.knn = 37;  // every other point: the complete graph through the sparse path
+  hp.tolerance = 1e-12;
   const HarmonicResult r = harmonic_classify(p.XL, p.ids, p.XU, hp);
   EXPECT_FALSE(r.dense);
   EXPECT_EQ(r.edges, 38u * 37u / 2u);
@@ -114,6 +115,7 @@ TEST(Harmonic, SparseKnnGraphMatchesDirectSolveOnTheSameGraph) {
   hp.sigma = 0.2;
   hp.dense_max = 0;
   hp.knn = 6;
+  hp.tolerance = 1e-12;
   const HarmonicResult r = harmonic_classify(p.XL, p.ids, p.XU, hp);
   // The symmetrised k-nearest-neighbour graph by brute force.
   const int n = 212;
