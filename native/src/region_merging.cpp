@@ -7,12 +7,17 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <string>
 
 namespace sinew {
 
 double srm_b2(double n, double q, double voxels, double g) {
   return g * g / (2.0 * q * n) * (std::min(g, n) * std::log1p(n) + 2.0 * std::log(6.0 * voxels));
+}
+
+inline int RegionMerging::key(std::size_t v, std::size_t w) const {
+  return std::max(std::abs(int(value_[v]) - int(value_[w])), std::abs(int(gradient_[v]) - int(gradient_[w])));
 }
 
 RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
@@ -38,7 +43,7 @@ RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
   const float scale = 255.0f / (high_ - low_);
   tbb::parallel_for(std::size_t(0), n_, [&](std::size_t i) {
     const float x = v.values[i];
-    value_[i] = std::isfinite(x) ? std::uint8_t(std::lround(std::clamp((x - low_) * scale, 0.0f, 255.0f))) : 0;
+    value_[i] = std::isfinite(x) ? std::uint8_t(std::clamp((x - low_) * scale, 0.0f, 255.0f) + 0.5f) : 0;
   });
   gradient_.resize(n_);
   const std::int64_t nx = dims_[0], ny = dims_[1], nz = dims_[2];
@@ -57,7 +62,7 @@ RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
                               double(value_[idx - (c[a] - lo_c) * stride[a]])) / double(hi_c - lo_c);
             g2 += d * d;
           }
-          gradient_[idx] = std::uint8_t(std::min(255.0, std::round(std::sqrt(g2))));
+          gradient_[idx] = std::uint8_t(std::min(255.0, std::sqrt(g2) + 0.5));
         }
   });
   // Edge counts per key, for the bucket sort.
@@ -72,19 +77,15 @@ RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
       }
 }
 
-int RegionMerging::key(std::size_t v, std::size_t w) const {
-  return std::max(std::abs(int(value_[v]) - int(value_[w])), std::abs(int(gradient_[v]) - int(gradient_[w])));
-}
 
 // Calls visit(v, w) for every edge in increasing key order. The edges of a group of keys
 // are bucket-sorted into `buffer` in one scan over the voxels; a key with more edges than
 // the buffer holds is streamed in voxel order over several buffer fills. Returns the number
 // of scans.
 template <typename F>
-std::size_t RegionMerging::for_each_sorted_edge(std::vector<std::uint32_t>& buffer, F&& visit) const {
+std::size_t RegionMerging::for_each_sorted_edge(std::uint32_t* buffer, std::size_t cap, F&& visit) const {
   const std::int64_t nx = dims_[0], ny = dims_[1], nz = dims_[2];
   const std::size_t stride[3] = {1, std::size_t(nx), std::size_t(nx * ny)};
-  const std::size_t cap = buffer.size();
   auto each_edge = [&](std::size_t idx, std::int64_t i, std::int64_t j, std::int64_t k, auto&& fn) {
     if (!nan_.empty() && nan_[idx]) return;
     const bool has[3] = {i + 1 < nx, j + 1 < ny, k + 1 < nz};
@@ -155,8 +156,9 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
   std::vector<std::int32_t> parent(n_, -1);
   std::vector<std::uint16_t> mean(2 * n_);
   for (std::size_t i = 0; i < n_; ++i) mean[2 * i] = std::uint16_t(value_[i] << 8), mean[2 * i + 1] = std::uint16_t(gradient_[i] << 8);
-  std::vector<std::uint32_t> buffer(std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, 64));
-  res.bytes = n_ * 2 + nan_.size() / 8 + parent.size() * 4 + mean.size() * 2 + res.labels.size() + buffer.size() * 4;
+  const std::size_t cap = std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, 64);
+  std::unique_ptr<std::uint32_t[]> buffer(new std::uint32_t[cap]);  // no zero fill: written before read
+  res.bytes = n_ * 2 + nan_.size() / 8 + parent.size() * 4 + mean.size() * 2 + res.labels.size() + cap * 4;
 
   auto find = [&](std::size_t x) {
     std::size_t r = x;
@@ -181,11 +183,11 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
 
   // b^2 by region size; a table for the sizes that occur most.
   const double N = double(n_);
-  std::vector<double> b2_table(4096);
+  std::vector<double> b2_table(std::min<std::size_t>(n_ + 1, std::size_t(1) << 18));
   for (std::size_t s = 1; s < b2_table.size(); ++s) b2_table[s] = srm_b2(double(s), p.q, N);
   auto b2 = [&](std::int32_t size) { return std::size_t(size) < b2_table.size() ? b2_table[size] : srm_b2(size, p.q, N); };
 
-  res.passes = for_each_sorted_edge(buffer, [&](std::size_t v, std::size_t w) {
+  res.passes = for_each_sorted_edge(buffer.get(), cap, [&](std::size_t v, std::size_t w) {
     std::size_t a = find(v), b = find(w);
     if (a == b) return;
     const std::uint8_t la = res.labels[a], lb = res.labels[b];
@@ -200,7 +202,7 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
   if (p.fill_unseeded)
     // Visiting edges again in order grows seeded regions into unseeded neighbours through
     // their most similar boundaries first (a Kruskal-style flood).
-    res.passes += for_each_sorted_edge(buffer, [&](std::size_t v, std::size_t w) {
+    res.passes += for_each_sorted_edge(buffer.get(), cap, [&](std::size_t v, std::size_t w) {
       std::size_t a = find(v), b = find(w);
       if (a != b && (res.labels[a] == 0 || res.labels[b] == 0)) unite(a, b);
     });

@@ -51,7 +51,7 @@ class RegionMerging {
 
  private:
   template <typename F>
-  std::size_t for_each_sorted_edge(std::vector<std::uint32_t>& buffer, F&& visit) const;
+  std::size_t for_each_sorted_edge(std::uint32_t* buffer, std::size_t cap, F&& visit) const;
   int key(std::size_t v, std::size_t w) const;
 
   std::array<std::int64_t, 3> dims_;
