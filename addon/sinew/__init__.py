@@ -15,14 +15,20 @@ bl_info = {
 }
 
 from ._native import (  # noqa: E402,F401  (re-exported API)
+    Classification,
     FileError,
     SinewError,
     TransferFunction,
     Volume,
+    camera_rays,
+    harmonic_classify,
+    index_rays_to_world,
     read_nrrd,
     read_raw,
     read_vdb,
     read_volume,
+    region_merging,
+    sample_ray,
     write_nrrd,
     write_vdb,
 )

@@ -5,4 +5,5 @@
 namespace sinew::py_bindings {
 void bind_volume(pybind11::module_& m);
 void bind_transfer_function(pybind11::module_& m);
+void bind_classification(pybind11::module_& m);
 }  // namespace sinew::py_bindings

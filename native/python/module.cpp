@@ -22,4 +22,5 @@ PYBIND11_MODULE(_native, m) {
   });
   sinew::py_bindings::bind_volume(m);
   sinew::py_bindings::bind_transfer_function(m);
+  sinew::py_bindings::bind_classification(m);
 }

@@ -149,6 +149,7 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
     for (int k = 0; k < 3; ++k) m[k] += (c[k] - m[k]) / n;
     out.samples.push_back({t, static_cast<std::int64_t>(v.index(idx[0], idx[1], idx[2])), c,
                            static_cast<int>(means.size()) - 1});
+    if (p.visible_only && acc_a >= p.termination) break;
   }
   if (acc_a > 0)
     out.observed = {float(acc_rgb[0] / acc_a), float(acc_rgb[1] / acc_a), float(acc_rgb[2] / acc_a),
@@ -166,7 +167,8 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
       for (int k = 0; k < 3; ++k) d2 += (out.samples[i].color[k] - means[g][k]) * (out.samples[i].color[k] - means[g][k]);
       by_dist.emplace_back(d2, static_cast<int>(i));
     }
-    const std::size_t keep = std::min<std::size_t>(p.representatives, by_dist.size());
+    const std::size_t keep =
+        int(by_dist.size()) < p.min_group_samples ? 0 : std::min<std::size_t>(p.representatives, by_dist.size());
     std::partial_sort(by_dist.begin(), by_dist.begin() + keep, by_dist.end());
     for (std::size_t i = 0; i < keep; ++i) out.representatives.push_back(by_dist[i].second);
     begin = end;

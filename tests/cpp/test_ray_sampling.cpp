@@ -129,6 +129,10 @@ TEST(RaySampling, CompositesTwoLayersFrontToBack) {
     const auto& s = r.samples[i];
     EXPECT_EQ(s.group == 0, s.voxel < 4);
   }
+  // Groups shorter than min_group_samples are transitions and give no representatives.
+  RaySamplingParams strict;
+  strict.min_group_samples = 9;
+  EXPECT_TRUE(sample_ray(v, tf, {{-2, 0, 0}, {1, 0, 0}}, strict).representatives.empty());
 }
 
 TEST(RaySampling, EarlyTerminationStopsCompositing) {
@@ -140,8 +144,10 @@ TEST(RaySampling, EarlyTerminationStopsCompositing) {
   const RayResult r = sample_ray(v, tf, {{-1, 0, 0}, {1, 0, 0}}, p);
   // 0.3, then 0.3 + 0.7 * 0.3 = 0.51 >= 0.5 ends compositing.
   EXPECT_NEAR(r.observed[3], 0.51, 1e-6);
-  // The whole ray is still sampled for unlabeled points.
-  EXPECT_EQ(r.samples.size(), 20u);
+  // Unlabeled points come from the visible part only, unless asked for the whole ray.
+  EXPECT_EQ(r.samples.size(), 2u);
+  p.visible_only = false;
+  EXPECT_EQ(sample_ray(v, tf, {{-1, 0, 0}, {1, 0, 0}}, p).samples.size(), 20u);
 }
 
 TEST(RaySampling, NearlyTransparentAndNaNSamplesAreSkipped) {
@@ -150,6 +156,7 @@ TEST(RaySampling, NearlyTransparentAndNaNSamplesAreSkipped) {
   v.values[4] = 1000;
   RaySamplingParams p;
   p.step = 1.0;
+  p.visible_only = false;
   const RayResult r = sample_ray(v, threshold_tf(1.0f), {{-1, 0, 0}, {1, 0, 0}}, p);
   ASSERT_EQ(r.samples.size(), 1u);
   EXPECT_EQ(r.samples[0].voxel, 4);

@@ -55,6 +55,7 @@ class Classification {
   std::size_t mark_count() const { return marks_.size(); }
   const std::vector<MarkSummary>& marks() const { return summaries_; }
   ClassificationParams& params() { return params_; }
+  const Volume& volume() const { return *volume_; }
 
   // Classifies with all marks so far. Throws without marks or with marks of one region.
   ClassificationResult run();

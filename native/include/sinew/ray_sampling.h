@@ -45,6 +45,10 @@ struct RaySamplingParams {
   float termination = 0.99f;       // composited opacity that ends compositing
   float group_tolerance = 0.08f;   // RGB distance from the group's running mean
   int representatives = 2;         // samples kept per group, closest to its mean
+  int min_group_samples = 3;       // shorter groups are transitions (partial volume): no points
+  // Unlabeled points only from what the user could see (up to early termination): tissue
+  // hidden behind an opaque one may share its colour with a marked one (fatty marrow).
+  bool visible_only = true;
 };
 
 struct RaySample {

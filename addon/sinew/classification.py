@@ -1,0 +1,178 @@
+"""The classification stage (paper section 4) for the Python API and the session file.
+
+Orchestration only: marks (session dicts) become world rays, a native ``Classification``
+samples them under their transfer functions, classifies the unlabeled points with the
+harmonic classifier and grows them by seeded statistical region merging. Every numeric step
+is native; this module converts, checks and reports.
+"""
+
+import json
+import os
+import time
+
+import numpy as np
+
+from ._native import (Classification, SinewError, Volume, camera_rays, index_rays_to_world,
+                      write_vdb)
+
+# The session file's "classification" defaults (DESIGN section 9). Other keys are passed to
+# the native classifier (see Classification.configure) and checked there.
+DEFAULTS = {"mode": "multiclass", "theta": 0.2, "srm_q": 32, "brush_radius_px": 3}
+_PYTHON_KEYS = {"brush_radius_px"}
+
+
+def _vec3(value, field):
+    try:
+        v = np.asarray(value, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise SinewError(f"{field}: must be three numbers") from None
+    if not np.all(np.isfinite(v)):
+        raise SinewError(f"{field}: must be finite")
+    return v
+
+
+def _index_point_to_world(volume, p):
+    A = np.asarray(volume.index_to_world)
+    return A[:3, :3] @ p + A[:3, 3]
+
+
+def mark_rays(mark, volume, brush_radius_px=DEFAULTS["brush_radius_px"], field="mark"):
+    """World rays (origins, directions) of a session mark: a bare ray or a pixel + camera."""
+    if not isinstance(mark, dict):
+        raise SinewError(f"{field}: must be an object")
+    if "ray" in mark:
+        ray = mark["ray"]
+        o = _vec3(ray.get("origin"), f"{field}.ray.origin")[None, :]
+        d = _vec3(ray.get("direction"), f"{field}.ray.direction")[None, :]
+        space = ray.get("space", "world")
+        if space == "index":
+            return index_rays_to_world(volume, o, d)
+        if space != "world":
+            raise SinewError(f"{field}.ray.space: must be 'world' or 'index', got {space!r}")
+        return o, d
+    if "pixel" in mark and "camera" in mark:
+        cam = mark["camera"]
+        origin = _vec3(cam.get("origin"), f"{field}.camera.origin")
+        look_at = _vec3(cam.get("look_at"), f"{field}.camera.look_at")
+        up = _vec3(cam.get("up", [0, 0, 1]), f"{field}.camera.up")
+        space = cam.get("space", "world")
+        if space == "index":
+            origin, look_at = _index_point_to_world(volume, origin), _index_point_to_world(volume, look_at)
+            up = np.asarray(volume.index_to_world)[:3, :3] @ up
+        elif space != "world":
+            raise SinewError(f"{field}.camera.space: must be 'world' or 'index', got {space!r}")
+        pixel = mark["pixel"]
+        if not (isinstance(pixel, (list, tuple)) and len(pixel) == 2):
+            raise SinewError(f"{field}.pixel: must be [x, y]")
+        size = cam.get("size", [800, 800])
+        radius = mark.get("brush_radius_px", brush_radius_px)
+        return camera_rays(cam.get("type", "PERSP"), origin, look_at, up,
+                           fov_deg=float(cam.get("fov_deg", 30.0)),
+                           ortho_scale=float(cam.get("ortho_scale", 1.0)),
+                           size=[int(size[0]), int(size[1])], pixel=[float(pixel[0]), float(pixel[1])],
+                           radius_px=float(radius))
+    raise SinewError(f"{field}: needs 'ray', or 'pixel' and 'camera'")
+
+
+def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=None):
+    """Classify `volume` from marks; returns ((z, y, x) uint8 labels, report dict).
+
+    transfer_function: the native TransferFunction of marks without their own.
+    regions: [{"id", "name", ...}]; marks: session-file marks (DESIGN section 9), each
+    optionally with its own "transfer_function" spec, turned native by `resolve_tf(spec)`.
+    params: the session's "classification" object.
+    """
+    t_start = time.perf_counter()
+    p = dict(DEFAULTS)
+    p.update(params or {})
+    if not regions:
+        raise SinewError("classification: no regions defined")
+    try:
+        ids = [int(r["id"]) for r in regions]
+    except (KeyError, TypeError, ValueError):
+        raise SinewError("classification: every region needs an integer 'id'") from None
+    names = {int(r["id"]): r.get("name", str(r["id"])) for r in regions}
+    if not marks:
+        raise SinewError("classification: there are no marks (mark at least two regions)")
+
+    native = Classification(volume, ids, **{k: v for k, v in p.items() if k not in _PYTHON_KEYS})
+    tf_index = {None: native.add_transfer_function(transfer_function)}
+    summaries = []
+    for i, mark in enumerate(marks):
+        field = f"marks[{i}]"
+        region = mark.get("region") if isinstance(mark, dict) else None
+        if not isinstance(region, int):
+            raise SinewError(f"{field}.region: must be a region id")
+        spec = mark.get("transfer_function")
+        key = None if spec is None else json.dumps(spec, sort_keys=True)
+        if key not in tf_index:
+            if resolve_tf is None:
+                raise SinewError(f"{field}.transfer_function: no resolver given for per-mark transfer functions")
+            tf_index[key] = native.add_transfer_function(resolve_tf(spec))
+        origins, directions = mark_rays(mark, volume, p["brush_radius_px"], field)
+        try:
+            summary = native.add_mark(region, origins, directions, tf_index[key])
+        except SinewError as e:
+            raise SinewError(f"{field}: {e}") from None
+        summaries.append(summary)
+    t_sampled = time.perf_counter()
+    labels, rep = native.run()
+    t_done = time.perf_counter()
+
+    report = {
+        "mode": p["mode"],
+        "parameters": p,
+        "marks": summaries,
+        "labeled_points": rep["labeled_points"],
+        "unlabeled_points": rep["unlabeled_points"],
+        "unreached_points": rep["unreached_points"],
+        "dense_graph": rep["dense_graph"],
+        "graph_edges": rep["graph_edges"],
+        "srm_regions": rep["srm_regions"],
+        "unclassified_voxels": rep["unclassified_voxels"],
+        "regions": {
+            names[i]: {"id": i,
+                       "voxels": rep["voxels_per_region"].get(i, 0),
+                       "labeled_points": rep["labeled_per_region"].get(i, 0),
+                       "seeds": rep["seeds_per_region"].get(i, 0)}
+            for i in ids},
+        "timings_s": {
+            "ray_sampling": t_sampled - t_start,
+            "harmonic": rep["seconds"]["harmonic"],
+            "merging_channels": rep["seconds"]["merging_channels"],
+            "merging": rep["seconds"]["merging"],
+            "total": t_done - t_start,
+        },
+    }
+    return labels, report
+
+
+def label_volume(labels, like):
+    """The label array as a Volume in the index space and transform of `like` (the CT)."""
+    return Volume(labels.astype(np.float32), np.asarray(like.index_to_world), "")
+
+
+def write_labels(path, labels_volume, regions, source=""):
+    """labels.vdb: grid `label` (region ids, background 0) plus region names as metadata."""
+    meta = {"generator": "sinew classification",
+            "regions": json.dumps([{"id": int(r["id"]), "name": r.get("name", "")} for r in regions]),
+            "source": source}
+    write_vdb(path, [("label", labels_volume, 0.0, False)], meta)
+
+
+def classify_session(session, volume, transfer_function, out_dir=None, resolve_tf=None):
+    """The session runner's classification stage.
+
+    Returns (label Volume in the CT's index space and transform, report dict). With
+    `out_dir`, also writes `labels.vdb` there (the report is the caller's to merge into
+    report.json).
+    """
+    labels, report = classify(volume, transfer_function, session.get("regions", []),
+                              session.get("marks", []), session.get("classification"), resolve_tf)
+    vol = label_volume(labels, volume)
+    if out_dir is not None:
+        os.makedirs(out_dir, exist_ok=True)
+        path = os.path.join(out_dir, "labels.vdb")
+        write_labels(path, vol, session.get("regions", []), getattr(volume, "source", ""))
+        report["labels_path"] = path
+    return vol, report
