@@ -173,7 +173,7 @@ std::vector<std::vector<int>> k_nearest(const Eigen::MatrixXd& points, int k) {
 
 HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<int>& ids,
                                  const Eigen::MatrixXd& XU, const HarmonicParams& p) {
-  const int l = int(XL.rows()), u = int(XU.rows()), n = l + u;
+  const int l = int(XL.rows()), u = int(XU.rows());
   if (l == 0) throw Error("harmonic classifier: no labeled points (add marks first)");
   if (int(ids.size()) != l) throw Error("harmonic classifier: one region id per labeled point is needed");
   if (u > 0 && XU.cols() != XL.cols())
@@ -202,10 +202,32 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
   res.harmonic = Eigen::MatrixXd::Zero(u, paper ? 1 : m);
   if (u == 0) return res;
 
+  // Identical unlabeled points (a transfer function maps many voxels to one colour) become
+  // one node of multiplicity c; weights c_i c_j w_ij give the same harmonic solution, and a
+  // kNN graph no longer falls apart into cliques of copies.
+  std::vector<int> order(u), uniq(u);
+  std::iota(order.begin(), order.end(), 0);
+  auto row_less = [&](int a, int b) {
+    for (Eigen::Index c = 0; c < XU.cols(); ++c)
+      if (XU(a, c) != XU(b, c)) return XU(a, c) < XU(b, c);
+    return false;
+  };
+  std::sort(order.begin(), order.end(), row_less);
+  std::vector<int> first;  // a representative point of each unique node
+  std::vector<double> mult(l, 1.0);
+  for (int i = 0; i < u; ++i) {
+    if (i == 0 || row_less(order[i - 1], order[i])) first.push_back(order[i]), mult.push_back(0.0);
+    uniq[order[i]] = int(first.size()) - 1;
+    mult.back() += 1.0;
+  }
+  const int nu = int(first.size()), n = l + nu;
   Eigen::MatrixXd X(n, XL.cols());
-  X << XL, XU;
+  X.topRows(l) = XL;
+  for (int q = 0; q < nu; ++q) X.row(l + q) = XU.row(first[q]);
   const double inv_s2 = 1.0 / (p.sigma * p.sigma);
-  auto weight = [&](int i, int j) { return std::exp(-(X.row(i) - X.row(j)).squaredNorm() * inv_s2); };
+  auto weight = [&](int i, int j) {
+    return mult[i] * mult[j] * std::exp(-(X.row(i) - X.row(j)).squaredNorm() * inv_s2);
+  };
 
   // Graph edges (i < j): the complete graph for small n, else the symmetrised kNN graph.
   std::vector<std::pair<int, int>> pairs;
@@ -232,9 +254,11 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
   std::vector<bool> labeled_root(n, false);
   for (int i = 0; i < l; ++i) labeled_root[find_root(parent, i)] = true;
   std::vector<int> row(u, -1);  // unlabeled point -> row of the reduced system
+  std::vector<int> qrow(nu, -1);
   int nr = 0;
-  for (int j = 0; j < u; ++j)
-    if (labeled_root[find_root(parent, l + j)]) res.reached[j] = true, row[j] = nr++;
+  for (int q = 0; q < nu; ++q)
+    if (labeled_root[find_root(parent, l + q)]) qrow[q] = nr++;
+  for (int j = 0; j < u; ++j) row[j] = qrow[uniq[j]], res.reached[j] = row[j] >= 0;
 
   // L_uu = D_uu - W_uu over the reached points; right-hand side W_ul f_l.
   const int cols = paper ? 1 : m;
@@ -246,14 +270,14 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
     ++res.edges;
     auto [a, b] = pairs[e];  // a < b, so only a may be labeled when one is
     if (b < l) continue;     // labeled-labeled edges do not enter f_u
-    const int rb = row[b - l];
+    const int rb = qrow[b - l];
     if (rb < 0) continue;    // a component without labeled points
     if (a < l) {
       degree[rb] += w[e];
       if (paper) rhs(rb, 0) += w[e] * (cls[a] + 1);
       else rhs(rb, cls[a]) += w[e];
     } else {
-      const int ra = row[a - l];
+      const int ra = qrow[a - l];
       degree[ra] += w[e];
       degree[rb] += w[e];
       off.emplace_back(ra, rb, -w[e]);
@@ -294,7 +318,9 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
   if (p.class_mass_normalisation) {
     Eigen::VectorXd q = Eigen::VectorXd::Zero(m);
     for (int c : cls) q[c] += 1.0 / l;
-    const Eigen::VectorXd mass = f.colwise().sum().transpose();
+    Eigen::VectorXd mass = Eigen::VectorXd::Zero(m);
+    for (int q = 0; q < nu; ++q)
+      if (qrow[q] >= 0) mass += mult[l + q] * f.row(qrow[q]).transpose();
     for (int c = 0; c < m; ++c) scale[c] = mass[c] > 0 ? q[c] / mass[c] : 0.0;
   }
   for (int j = 0; j < u; ++j) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <tuple>
 
 namespace sinew {
 
@@ -117,12 +118,16 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
   // Group running means, and per group the member sample indices.
   std::vector<std::array<double, 3>> means;
   std::vector<int> counts;
+  bool gap = false;
   for (std::int64_t s = 0; s <= n_steps; ++s) {
     const double t = t0 + (double(s) + 0.5) * dt;
     if (t >= t1) break;
     const Eigen::Vector3d pos = o + t * d;
     const float value = trilinear(v, pos);
-    if (!std::isfinite(value)) continue;
+    if (!std::isfinite(value)) {
+      gap = true;
+      continue;
+    }
     const RGBA c = tf.evaluate_step(value, static_cast<float>(p.step));
     if (acc_a < p.termination) {
       const double w = (1 - acc_a) * c[3];
@@ -131,7 +136,10 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
     }
     // min_alpha is per voxel; compare with the same step correction.
     const float min_a = 1.0f - std::pow(1.0f - p.min_alpha, static_cast<float>(p.step));
-    if (c[3] < min_a) continue;
+    if (c[3] < min_a) {
+      gap = true;
+      continue;
+    }
     std::int64_t idx[3];
     for (int a = 0; a < 3; ++a)
       idx[a] = std::clamp<std::int64_t>(std::llround(pos[a]), 0, v.dims[a] - 1);
@@ -140,7 +148,9 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
       dist2 = 0;
       for (int k = 0; k < 3; ++k) dist2 += (c[k] - means.back()[k]) * (c[k] - means.back()[k]);
     }
-    if (dist2 > double(p.group_tolerance) * p.group_tolerance) {
+    // A new group where the colour leaves the group's mean, or after empty space.
+    if (gap || dist2 > double(p.group_tolerance) * p.group_tolerance) {
+      gap = false;
       means.push_back({0, 0, 0});
       counts.push_back(0);
     }
@@ -161,16 +171,19 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
     const int g = out.samples[begin].group;
     std::size_t end = begin;
     while (end < out.samples.size() && out.samples[end].group == g) ++end;
-    std::vector<std::pair<double, int>> by_dist;
+    // Closest to the mean colour; among equal colours, closest to the group's middle, away
+    // from its partial-volume ends.
+    std::vector<std::tuple<double, double, int>> by_dist;
+    const double mid = 0.5 * double(begin + end - 1);
     for (std::size_t i = begin; i < end; ++i) {
       double d2 = 0;
       for (int k = 0; k < 3; ++k) d2 += (out.samples[i].color[k] - means[g][k]) * (out.samples[i].color[k] - means[g][k]);
-      by_dist.emplace_back(d2, static_cast<int>(i));
+      by_dist.emplace_back(d2, std::abs(double(i) - mid), static_cast<int>(i));
     }
     const std::size_t keep =
         int(by_dist.size()) < p.min_group_samples ? 0 : std::min<std::size_t>(p.representatives, by_dist.size());
     std::partial_sort(by_dist.begin(), by_dist.begin() + keep, by_dist.end());
-    for (std::size_t i = 0; i < keep; ++i) out.representatives.push_back(by_dist[i].second);
+    for (std::size_t i = 0; i < keep; ++i) out.representatives.push_back(std::get<2>(by_dist[i]));
     begin = end;
   }
   return out;

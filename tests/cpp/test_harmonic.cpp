@@ -75,6 +75,25 @@ TEST(Harmonic, DenseMulticlassMatchesDirectSolve) {
   for (int j = 0; j < 25; ++j) EXPECT_NEAR(r.harmonic.row(j).sum(), 1.0, 1e-9);
 }
 
+TEST(Harmonic, DuplicatePointsGiveTheSolutionOfTheFullGraph) {
+  // Each unlabeled colour three times: merged into nodes with multiplicity, the harmonic
+  // values must equal the direct solve over all copies.
+  Problem p = random_problem(6, 10, 2, 6);
+  Eigen::MatrixXd XU(30, 3);
+  for (int j = 0; j < 30; ++j) XU.row(j) = p.XU.row(j % 10);
+  p.XU = XU;
+  HarmonicParams hp;
+  hp.sigma = 0.3;
+  const HarmonicResult r = harmonic_classify(p.XL, p.ids, p.XU, hp);
+  const Eigen::MatrixXd ref = direct_solve(p, 0.3, complete_graph(36), one_hot(p.ids, r.classes));
+  EXPECT_LT((r.harmonic - ref).cwiseAbs().maxCoeff(), 1e-9);
+  // The kNN graph: copies do not form their own components.
+  hp.dense_max = 0;
+  hp.knn = 2;
+  const HarmonicResult s = harmonic_classify(p.XL, p.ids, p.XU, hp);
+  for (bool reached : s.reached) EXPECT_TRUE(reached);
+}
+
 TEST(Harmonic, PaperModeMatchesDirectSolveAndAppliesTheta) {
   const Problem p = random_problem(9, 25, 3, 2);
   HarmonicParams hp;
