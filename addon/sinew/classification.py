@@ -17,7 +17,7 @@ from ._native import (Classification, SinewError, Volume, camera_rays, index_ray
 
 # The session file's "classification" defaults (DESIGN section 9). Other keys are passed to
 # the native classifier (see Classification.configure) and checked there.
-DEFAULTS = {"mode": "multiclass", "theta": 0.2, "srm_q": 32, "brush_radius_px": 3}
+DEFAULTS = {"mode": "multiclass", "theta": 0.2, "srm_q": 1024, "brush_radius_px": 3}
 _PYTHON_KEYS = {"brush_radius_px"}
 
 

@@ -1,6 +1,6 @@
 """A generated limb phantom with ground truth, and the marks a user would make on it.
 
-Cross-section along z (1 mm voxels): air, skin (3 mm), subcutaneous fat (6 mm), muscle
+Cross-section along z (1 mm voxels): air, skin (4 mm), subcutaneous fat (6 mm), muscle
 with three fat septa, a long bone (cortex and fatty marrow), two vessels. Realistic HU,
 Gaussian noise, partial volume by 3x3 supersampling in the slice. Ground-truth classes:
 AIR, SKIN, FAT (septa included), MUSCLE, BONE (cortex and marrow), VESSEL (scored as none).
@@ -47,9 +47,9 @@ def _classes(x, y, z):
     cls[cortex], hu[cortex] = BONE, HU[BONE]
     marrow = rb < MARROW_R
     hu[marrow] = MARROW_HU
-    fat = (r > R - 9) & (r <= R - 3)
+    fat = (r > R - 10) & (r <= R - 4)
     cls[fat], hu[fat] = FAT, HU[FAT]
-    skin = (r > R - 3) & (r <= R)
+    skin = (r > R - 4) & (r <= R)
     cls[skin], hu[skin] = SKIN, HU[SKIN]
     air = r > R
     cls[air], hu[air] = AIR, HU[AIR]

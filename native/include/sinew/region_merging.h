@@ -18,7 +18,10 @@ struct Seed {
 };
 
 struct RegionMergingParams {
-  double q = 32;                // SRM complexity: larger Q, more and smaller regions
+  // SRM complexity: larger Q, more and smaller regions. With g = 256 CT levels, Q = 32 lets
+  // 1,000-voxel regions 60 levels apart merge (fat into skin); 1,024 measured best on the
+  // limb phantom (tests/python/test_classification.py).
+  double q = 1024;
   bool fill_unseeded = false;   // give unseeded regions the id of their most similar neighbour
   std::size_t edge_buffer = 0;  // edges held at once (0: one per voxel); fewer means more passes
 };

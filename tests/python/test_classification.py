@@ -1,0 +1,122 @@
+"""The classification stage from Python: phantom accuracy, the session path, bad input."""
+import json
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import limb_phantom as P  # noqa: E402
+import sinew  # noqa: E402
+from sinew import classification as C  # noqa: E402
+
+
+def tf_from_spec(spec):
+    return sinew.TransferFunction(spec["window"][0], spec["window"][1], [tuple(s) for s in spec["stops"]],
+                                  spec["interpolation"])
+
+
+@pytest.fixture(scope="module")
+def phantom():
+    values, truth, affine = P.make_phantom()
+    return sinew.Volume(values, affine, "HU"), truth
+
+
+@pytest.mark.parametrize("mode", ["multiclass", "paper"])
+def test_phantom_dice_floors(phantom, mode):
+    volume, truth = phantom
+    marks = P.marks()
+    assert len(marks) <= 12
+    views = {json.dumps(m["camera"], sort_keys=True) for m in marks}
+    assert len(views) == 2
+    labels, report = C.classify(volume, tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"]), P.REGIONS, marks,
+                                {"mode": mode, "fill_unseeded": True}, resolve_tf=tf_from_spec)
+    assert labels.shape == truth.shape and labels.dtype == np.uint8
+    for cls, name in P.NAMES.items():
+        d = P.dice(labels, truth, cls)
+        assert d >= 0.9, f"{name}: Dice {d:.3f} ({mode})"
+        assert report["regions"][name]["voxels"] == int((labels == cls).sum())
+        assert report["regions"][name]["seeds"] > 0
+    assert report["mode"] == mode
+    assert report["unclassified_voxels"] == 0
+
+
+def test_unseeded_regions_stay_unclassified_without_fill(phantom):
+    volume, _ = phantom
+    labels, report = C.classify(volume, tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"]), P.REGIONS, P.marks(),
+                                {"fill_unseeded": False}, resolve_tf=tf_from_spec)
+    assert report["unclassified_voxels"] == int((labels == 0).sum()) > 0
+
+
+def _ray_session(marks):
+    return {"sinew_session": 1, "regions": P.REGIONS, "marks": marks,
+            "classification": {"mode": "multiclass", "fill_unseeded": True}}
+
+
+def test_classify_session_writes_labels_vdb(phantom, tmp_path):
+    volume, truth = phantom
+    # Bare index-space rays along x through bone and along y through air, under one TF.
+    tf = tf_from_spec(P.TRANSFER_FUNCTIONS["bone"])
+    air_tf = P.TRANSFER_FUNCTIONS["surface"]
+    marks = [{"region": P.BONE, "ray": {"space": "index", "origin": [-5, P.BONE_CENTRE[1], 24], "direction": [1, 0, 0]}},
+             {"region": P.AIR, "ray": {"space": "index", "origin": [2, -5, 10], "direction": [0, 1, 0]},
+              "transfer_function": air_tf}]
+    label_vol, report = C.classify_session(_ray_session(marks), volume, tf, out_dir=str(tmp_path),
+                                           resolve_tf=tf_from_spec)
+    path = tmp_path / "labels.vdb"
+    assert report["labels_path"] == str(path) and path.exists()
+    back = sinew.read_vdb(str(path), "label")
+    assert back.dims == volume.dims
+    np.testing.assert_allclose(np.asarray(back.index_to_world), np.asarray(volume.index_to_world), atol=1e-9)
+    np.testing.assert_array_equal(back.values, label_vol.values)
+    centre = (24, int(P.BONE_CENTRE[1]), int(P.BONE_CENTRE[0]) + 7)  # (z, y, x) in the cortex
+    assert label_vol.values[centre] == P.BONE
+    assert label_vol.values[10, 5, 2] == P.AIR
+    assert set(report["timings_s"]) >= {"ray_sampling", "harmonic", "merging", "total"}
+    assert report["labeled_points"] == 2 and len(report["marks"]) == 2
+
+
+def test_camera_mark_rays_follow_the_pixel(phantom):
+    volume, _ = phantom
+    cam = P.cameras()["front"]
+    target = np.array([10.0, 0.0, 24.0])
+    o, d = C.mark_rays({"region": 1, "pixel": P.project(cam, target), "camera": cam}, volume, 0)
+    assert o.shape == (1, 3)
+    to_target = (target - o[0]) / np.linalg.norm(target - o[0])
+    np.testing.assert_allclose(d[0], to_target, atol=1e-9)
+    o, d = C.mark_rays({"region": 1, "pixel": [200, 200], "camera": cam}, volume, 3)
+    assert len(o) == 29
+
+
+def test_bad_input_gives_clear_errors(phantom):
+    volume, _ = phantom
+    tf = tf_from_spec(P.TRANSFER_FUNCTIONS["bone"])
+    through_bone = {"region": P.BONE, "ray": {"space": "index", "origin": [-5, P.BONE_CENTRE[1], 24], "direction": [1, 0, 0]}}
+    with pytest.raises(sinew.SinewError, match="no marks"):
+        C.classify(volume, tf, P.REGIONS, [])
+    with pytest.raises(sinew.SinewError, match="at least two regions"):
+        C.classify(volume, tf, P.REGIONS, [through_bone])
+    with pytest.raises(sinew.SinewError, match=r"marks\[0\].*unknown region id 9"):
+        C.classify(volume, tf, P.REGIONS, [dict(through_bone, region=9)])
+    missing = {"region": P.AIR, "ray": {"space": "index", "origin": [-5, 500, 24], "direction": [1, 0, 0]}}
+    with pytest.raises(sinew.SinewError, match=r"marks\[1\].*miss the volume"):
+        C.classify(volume, tf, P.REGIONS, [through_bone, missing])
+    with pytest.raises(sinew.SinewError, match="needs 'ray', or 'pixel' and 'camera'"):
+        C.classify(volume, tf, P.REGIONS, [{"region": 1}])
+    with pytest.raises(sinew.SinewError, match="unknown parameter 'sigmaa'"):
+        C.classify(volume, tf, P.REGIONS, [through_bone], {"sigmaa": 1})
+    with pytest.raises(sinew.SinewError, match="mode must be"):
+        C.classify(volume, tf, P.REGIONS, [through_bone], {"mode": "fuzzy"})
+
+
+def test_nan_values_do_not_crash(phantom):
+    volume, _ = phantom
+    values = np.array(volume.values)
+    values[20:28, 40:56, :] = np.nan
+    vol = sinew.Volume(values, np.asarray(volume.index_to_world), "HU")
+    labels, report = C.classify(vol, tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"]), P.REGIONS, P.marks(),
+                                {"fill_unseeded": True}, resolve_tf=tf_from_spec)
+    assert np.all(labels[20:28, 40:56, :] == 0)
+    assert report["regions"]["muscle"]["voxels"] > 0
