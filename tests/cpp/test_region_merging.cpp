@@ -74,12 +74,14 @@ TEST(RegionMerging, UnseededRegionsStayZeroUnlessFilled) {
   const Volume v = slabs({0, 120, 240}, 6);
   const RegionMerging rm(v, 0, 255);
   const std::vector<Seed> seeds{{std::int64_t(v.index(1, 1, 1)), 3}, {std::int64_t(v.index(16, 2, 2)), 4}};
-  const auto r = rm.run(seeds);
+  RegionMergingParams coarse;  // small Q: each slab merges into one region
+  coarse.q = 32;
+  const auto r = rm.run(seeds, coarse);
   for (std::int64_t i = 0; i < 18; ++i) {
     const int expect = i < 6 ? 3 : i < 12 ? 0 : 4;
     EXPECT_EQ(r.labels[v.index(i, 2, 1)], expect) << "x = " << i;
   }
-  RegionMergingParams fill;
+  RegionMergingParams fill = coarse;
   fill.fill_unseeded = true;
   const auto f = rm.run(seeds, fill);
   for (auto l : f.labels) EXPECT_TRUE(l == 3 || l == 4);
@@ -98,6 +100,7 @@ TEST(RegionMerging, SmallEdgeBufferGivesTheSameLabels) {
   const RegionMerging rm(v, 0, 255);
   const std::vector<Seed> seeds{{std::int64_t(v.index(2, 8, 6)), 1}, {std::int64_t(v.index(17, 8, 6)), 2}};
   RegionMergingParams big, small;
+  big.q = small.q = 32;
   small.edge_buffer = 100;
   const auto a = rm.run(seeds, big), b = rm.run(seeds, small);
   EXPECT_EQ(a.labels, b.labels);
