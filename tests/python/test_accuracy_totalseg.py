@@ -9,8 +9,8 @@ import accuracy_totalseg as A  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def results(shared_data):
-    data = os.path.join(shared_data, "totalseg_abdomen")
+def results():
+    data = A.DEFAULT_DATA
     if not os.path.exists(os.path.join(data, "raw", "example_ct_sm.nhdr")):
         pytest.skip("TotalSegmentator example data not present")
     return A.evaluate(data)
