@@ -65,69 +65,86 @@ RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
           gradient_[idx] = std::uint8_t(std::min(255.0, std::sqrt(g2) + 0.5));
         }
   });
-  // Edge counts per key, for the bucket sort.
+  // Edge counts per slice and key, for the bucket sort.
+  slice_counts_.assign(std::size_t(nz) * 256, 0);
+  tbb::parallel_for(std::int64_t(0), nz, [&](std::int64_t k) {
+    std::size_t* c = &slice_counts_[std::size_t(k) * 256];
+    for_slice_edges(k, [&](std::size_t, int, int key) { ++c[key]; });
+  });
   for (std::int64_t k = 0; k < nz; ++k)
-    for (std::int64_t j = 0; j < ny; ++j)
-      for (std::int64_t i = 0; i < nx; ++i) {
-        const std::size_t idx = v.index(i, j, k);
-        if (!nan_.empty() && nan_[idx]) continue;
-        if (i + 1 < nx && (nan_.empty() || !nan_[idx + 1])) ++counts_[key(idx, idx + 1)];
-        if (j + 1 < ny && (nan_.empty() || !nan_[idx + nx])) ++counts_[key(idx, idx + nx)];
-        if (k + 1 < nz && (nan_.empty() || !nan_[idx + nx * ny])) ++counts_[key(idx, idx + nx * ny)];
-      }
+    for (int b = 0; b < 256; ++b) counts_[b] += slice_counts_[std::size_t(k) * 256 + b];
 }
 
-
-// Calls visit(v, w) for every edge in increasing key order. The edges of a group of keys
-// are bucket-sorted into `buffer` in one scan over the voxels; a key with more edges than
-// the buffer holds is streamed in voxel order over several buffer fills. Returns the number
-// of scans.
 template <typename F>
-std::size_t RegionMerging::for_each_sorted_edge(std::uint32_t* buffer, std::size_t cap, F&& visit) const {
+void RegionMerging::for_slice_edges(std::int64_t k, F&& fn) const {
   const std::int64_t nx = dims_[0], ny = dims_[1], nz = dims_[2];
   const std::size_t stride[3] = {1, std::size_t(nx), std::size_t(nx * ny)};
-  auto each_edge = [&](std::size_t idx, std::int64_t i, std::int64_t j, std::int64_t k, auto&& fn) {
-    if (!nan_.empty() && nan_[idx]) return;
-    const bool has[3] = {i + 1 < nx, j + 1 < ny, k + 1 < nz};
-    for (int a = 0; a < 3; ++a)
-      if (has[a] && (nan_.empty() || !nan_[idx + stride[a]])) fn(idx, a, key(idx, idx + stride[a]));
-  };
+  for (std::int64_t j = 0; j < ny; ++j)
+    for (std::int64_t i = 0; i < nx; ++i) {
+      const std::size_t idx = stride[2] * std::size_t(k) + stride[1] * std::size_t(j) + std::size_t(i);
+      if (!nan_.empty() && nan_[idx]) continue;
+      const bool has[3] = {i + 1 < nx, j + 1 < ny, k + 1 < nz};
+      for (int a = 0; a < 3; ++a)
+        if (has[a] && (nan_.empty() || !nan_[idx + stride[a]])) fn(idx, a, key(idx, idx + stride[a]));
+    }
+}
+
+// Calls visit(v, w) for every edge in increasing key order (within a key: slice, then voxel
+// order). One scan bucket-sorts the edges of a group of keys into the buffer, slices in
+// parallel, each writing from its own offsets; a key with more edges than the buffer holds
+// is streamed over ranges of slices. Returns the number of scans.
+template <typename F>
+std::size_t RegionMerging::for_each_sorted_edge(std::uint32_t* buffer, std::size_t cap, F&& visit) const {
+  const std::int64_t nz = dims_[2];
+  const std::size_t stride[3] = {1, std::size_t(dims_[0]), std::size_t(dims_[0] * dims_[1])};
   auto process = [&](std::size_t count) {
     for (std::size_t e = 0; e < count; ++e) {
       const std::size_t v = buffer[e] / 3;
       visit(v, v + stride[buffer[e] % 3]);
     }
   };
+  auto slice_count = [&](std::int64_t k, int key) { return slice_counts_[std::size_t(k) * 256 + key]; };
   std::size_t scans = 0;
+  std::vector<std::size_t> offset;  // per (key in group, slice): where its edges go
   int kb = 0;
   while (kb < 256) {
     if (counts_[kb] > cap) {
-      // Stream one large key: fill, process, continue from the voxel where the fill stopped.
-      std::size_t filled = 0;
-      for (std::int64_t k = 0; k < nz; ++k)
-        for (std::int64_t j = 0; j < ny; ++j)
-          for (std::int64_t i = 0; i < nx; ++i) {
-            if (filled + 3 > cap) process(filled), filled = 0;
-            each_edge(stride[2] * k + stride[1] * j + i, i, j, k, [&](std::size_t idx, int a, int key) {
-              if (key == kb) buffer[filled++] = std::uint32_t(idx * 3 + a);
-            });
-          }
-      process(filled);
-      ++scans;
+      // Stream one large key over ranges of slices that fit the buffer.
+      std::int64_t z0 = 0;
+      while (z0 < nz) {
+        std::int64_t z1 = z0;
+        std::size_t total = 0;
+        offset.assign(std::size_t(nz), 0);
+        while (z1 < nz && total + slice_count(z1, kb) <= cap) offset[z1] = total, total += slice_count(z1++, kb);
+        tbb::parallel_for(z0, z1, [&](std::int64_t k) {
+          std::size_t o = offset[k];
+          for_slice_edges(k, [&](std::size_t idx, int a, int key) {
+            if (key == kb) buffer[o++] = std::uint32_t(idx * 3 + a);
+          });
+        });
+        process(total);
+        ++scans;
+        z0 = z1;
+      }
       ++kb;
       continue;
     }
     int ke = kb;
     std::size_t total = 0;
-    std::array<std::size_t, 257> offset{};
-    while (ke < 256 && total + counts_[ke] <= cap) offset[ke] = total, total += counts_[ke++];
+    while (ke < 256 && total + counts_[ke] <= cap) total += counts_[ke++];
     if (total > 0) {
-      for (std::int64_t k = 0; k < nz; ++k)
-        for (std::int64_t j = 0; j < ny; ++j)
-          for (std::int64_t i = 0; i < nx; ++i)
-            each_edge(stride[2] * k + stride[1] * j + i, i, j, k, [&](std::size_t idx, int a, int key) {
-              if (key >= kb && key < ke) buffer[offset[key]++] = std::uint32_t(idx * 3 + a);
-            });
+      const int nk = ke - kb;
+      offset.assign(std::size_t(nk) * std::size_t(nz), 0);
+      std::size_t o = 0;
+      for (int b = 0; b < nk; ++b)
+        for (std::int64_t k = 0; k < nz; ++k) offset[std::size_t(b) * nz + k] = o, o += slice_count(k, kb + b);
+      tbb::parallel_for(std::int64_t(0), nz, [&](std::int64_t k) {
+        std::vector<std::size_t> cursor(nk);
+        for (int b = 0; b < nk; ++b) cursor[b] = offset[std::size_t(b) * nz + k];
+        for_slice_edges(k, [&](std::size_t idx, int a, int key) {
+          if (key >= kb && key < ke) buffer[cursor[key - kb]++] = std::uint32_t(idx * 3 + a);
+        });
+      });
       process(total);
       ++scans;
     }
@@ -156,9 +173,10 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
   std::vector<std::int32_t> parent(n_, -1);
   std::vector<std::uint16_t> mean(2 * n_);
   for (std::size_t i = 0; i < n_; ++i) mean[2 * i] = std::uint16_t(value_[i] << 8), mean[2 * i + 1] = std::uint16_t(gradient_[i] << 8);
-  const std::size_t cap = std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, 64);
+  // The buffer holds at least one slice's edges (the unit of the parallel bucket sort).
+  const std::size_t cap = std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, std::size_t(3 * dims_[0] * dims_[1]));
   std::unique_ptr<std::uint32_t[]> buffer(new std::uint32_t[cap]);  // no zero fill: written before read
-  res.bytes = n_ * 2 + nan_.size() / 8 + parent.size() * 4 + mean.size() * 2 + res.labels.size() + cap * 4;
+  res.bytes = n_ * 2 + nan_.size() / 8 + slice_counts_.size() * sizeof(std::size_t) + parent.size() * 4 + mean.size() * 2 + res.labels.size() + cap * 4;
 
   auto find = [&](std::size_t x) {
     std::size_t r = x;
@@ -181,11 +199,20 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
     ++res.merges;
   };
 
-  // b^2 by region size; a table for the sizes that occur most.
-  const double N = double(n_);
-  std::vector<double> b2_table(std::min<std::size_t>(n_ + 1, std::size_t(1) << 18));
-  for (std::size_t s = 1; s < b2_table.size(); ++s) b2_table[s] = srm_b2(double(s), p.q, N);
-  auto b2 = [&](std::int32_t size) { return std::size_t(size) < b2_table.size() ? b2_table[size] : srm_b2(size, p.q, N); };
+  // b^2 by region size from a table; above it, ln(1 + n) ~ ln(n) is taken from the table of
+  // n shifted into range (relative error of n below 2^-16), saving a log per merge test.
+  const double N = double(n_), g = 256, ln6N2 = 2.0 * std::log(6.0 * N);
+  constexpr std::size_t kTable = std::size_t(1) << 16;
+  std::vector<double> b2_table(kTable), ln_table(kTable);
+  for (std::size_t s = 1; s < kTable; ++s) b2_table[s] = srm_b2(double(s), p.q, N), ln_table[s] = std::log(double(s));
+  auto b2 = [&](std::int32_t size) {
+    std::uint32_t n = std::uint32_t(size);
+    if (n < kTable) return b2_table[n];
+    int shift = 0;
+    while ((n >> shift) >= kTable) ++shift;
+    const double ln_n = ln_table[n >> shift] + shift * M_LN2;
+    return g * g / (2.0 * p.q * size) * (g * ln_n + ln6N2);
+  };
 
   res.passes = for_each_sorted_edge(buffer.get(), cap, [&](std::size_t v, std::size_t w) {
     std::size_t a = find(v), b = find(w);

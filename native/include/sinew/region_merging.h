@@ -55,6 +55,8 @@ class RegionMerging {
  private:
   template <typename F>
   std::size_t for_each_sorted_edge(std::uint32_t* buffer, std::size_t cap, F&& visit) const;
+  template <typename F>
+  void for_slice_edges(std::int64_t k, F&& fn) const;  // fn(voxel, axis, key) per edge of slice k
   int key(std::size_t v, std::size_t w) const;
 
   std::array<std::int64_t, 3> dims_;
@@ -63,6 +65,7 @@ class RegionMerging {
   std::vector<std::uint8_t> value_, gradient_;
   std::vector<bool> nan_;  // empty when the volume has no NaN
   std::array<std::size_t, 256> counts_{};  // edges per key
+  std::vector<std::size_t> slice_counts_;    // edges per (z slice, key)
 };
 
 }  // namespace sinew
