@@ -215,6 +215,7 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
   };
 
   res.passes = for_each_sorted_edge(buffer.get(), cap, [&](std::size_t v, std::size_t w) {
+    if (parent[v] >= 0 && parent[v] == parent[w]) return;  // same parent: one region already
     std::size_t a = find(v), b = find(w);
     if (a == b) return;
     const std::uint8_t la = res.labels[a], lb = res.labels[b];
@@ -230,6 +231,7 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
     // Visiting edges again in order grows seeded regions into unseeded neighbours through
     // their most similar boundaries first (a Kruskal-style flood).
     res.passes += for_each_sorted_edge(buffer.get(), cap, [&](std::size_t v, std::size_t w) {
+      if (parent[v] >= 0 && parent[v] == parent[w]) return;
       std::size_t a = find(v), b = find(w);
       if (a != b && (res.labels[a] == 0 || res.labels[b] == 0)) unite(a, b);
     });

@@ -19,7 +19,7 @@ struct HarmonicParams {
   bool class_mass_normalisation = true;
   int knn = 10;             // neighbours per node in the sparse graph
   int dense_max = 1000;     // total nodes up to which the complete graph is used
-  double tolerance = 1e-5;  // relative residual of the sparse (conjugate gradient) solve
+  double tolerance = 1e-4;  // relative residual of the sparse (conjugate gradient) solve
 };
 
 struct HarmonicResult {
