@@ -120,3 +120,31 @@ def test_nan_values_do_not_crash(phantom):
                                 {"fill_unseeded": True}, resolve_tf=tf_from_spec)
     assert np.all(labels[20:28, 40:56, :] == 0)
     assert report["regions"]["muscle"]["voxels"] > 0
+
+
+def test_session_presets_through_the_session_resolver(demo_ct, tmp_path):
+    """The session runner's call: presets resolved by sinew.transfer, the demo leg CT."""
+    from sinew import transfer
+
+    volume = sinew.read_volume(demo_ct)
+    nx, ny, nz = volume.dims
+    session = {
+        "sinew_session": 1,
+        "transfer_function": "ct_muscle",
+        "regions": [{"id": 1, "name": "skin"}, {"id": 2, "name": "bone"}],
+        "marks": [
+            {"region": 1, "transfer_function": "ct_skin",
+             "ray": {"space": "index", "origin": [nx / 2, -5, nz / 2], "direction": [0, 1, 0]}},
+            {"region": 2, "transfer_function": {"preset": "ct_bone"},
+             "ray": {"space": "index", "origin": [-5, ny / 2, nz / 2], "direction": [1, 0, 0]}},
+        ],
+        "classification": {"brush_radius_px": 2},
+    }
+    label_vol, report = C.classify_session(session, volume, transfer.transfer_function("ct_muscle"),
+                                           out_dir=str(tmp_path), resolve_tf=transfer.transfer_function)
+    assert (tmp_path / "labels.vdb").exists()
+    assert label_vol.dims == volume.dims
+    for name in ("skin", "bone"):
+        assert report["regions"][name]["seeds"] > 0
+        assert report["regions"][name]["voxels"] > 0
+    json.dumps(report)  # report.json-ready
