@@ -53,7 +53,6 @@ class Classification {
   // unknown region or transfer function, or when no ray sees anything of the volume.
   MarkSummary add_mark(int region, const std::vector<Ray>& world_rays, int transfer_function = 0);
   std::size_t mark_count() const { return marks_.size(); }
-  const std::vector<MarkSummary>& marks() const { return summaries_; }
   ClassificationParams& params() { return params_; }
   const Volume& volume() const { return *volume_; }
 

@@ -50,7 +50,6 @@ class RegionMerging {
   const std::vector<std::uint8_t>& value_channel() const { return value_; }
   const std::vector<std::uint8_t>& gradient_channel() const { return gradient_; }
   std::array<float, 2> value_range() const { return {low_, high_}; }
-  std::array<std::int64_t, 3> dims() const { return dims_; }
 
  private:
   template <typename F>
