@@ -111,6 +111,48 @@ class KdTree {
   std::vector<Node> nodes_;
 };
 
+// Q = L P for a symmetric CSC matrix (its column j is its row j), rows in parallel; the
+// column count as a template parameter lets the compiler unroll the inner loop.
+template <int M>
+void multiply_fixed(const Eigen::SparseMatrix<double>& L, const double* P, double* Q, Eigen::Index m) {
+  const int* outer = L.outerIndexPtr();
+  const int* inner = L.innerIndexPtr();
+  const double* val = L.valuePtr();
+  const Eigen::Index w = M > 0 ? M : m;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, L.cols(), 1024), [&](const auto& r) {
+    for (Eigen::Index j = r.begin(); j < r.end(); ++j) {
+      double acc[M > 0 ? M : 1] = {};
+      double* q = Q + j * w;
+      if (M == 0) std::fill(q, q + w, 0.0);
+      for (int e = outer[j]; e < outer[j + 1]; ++e) {
+        const double* pr = P + Eigen::Index(inner[e]) * w;
+        if constexpr (M > 0) {
+          for (int c = 0; c < M; ++c) acc[c] += val[e] * pr[c];
+        } else {
+          for (Eigen::Index c = 0; c < w; ++c) q[c] += val[e] * pr[c];
+        }
+      }
+      if constexpr (M > 0)
+        for (int c = 0; c < M; ++c) q[c] = acc[c];
+    }
+  });
+}
+
+template <typename Mat>
+void multiply(const Eigen::SparseMatrix<double>& L, const Mat& P, Mat& Q) {
+  switch (P.cols()) {
+    case 1: return multiply_fixed<1>(L, P.data(), Q.data(), 1);
+    case 2: return multiply_fixed<2>(L, P.data(), Q.data(), 2);
+    case 3: return multiply_fixed<3>(L, P.data(), Q.data(), 3);
+    case 4: return multiply_fixed<4>(L, P.data(), Q.data(), 4);
+    case 5: return multiply_fixed<5>(L, P.data(), Q.data(), 5);
+    case 6: return multiply_fixed<6>(L, P.data(), Q.data(), 6);
+    case 7: return multiply_fixed<7>(L, P.data(), Q.data(), 7);
+    case 8: return multiply_fixed<8>(L, P.data(), Q.data(), 8);
+    default: return multiply_fixed<0>(L, P.data(), Q.data(), P.cols());
+  }
+}
+
 // Jacobi-preconditioned conjugate gradients for all right-hand sides at once, so each
 // iteration reads the matrix once (L is symmetric: its column j is its row j). A direct
 // factorisation of a kNN graph in colour space fills in badly: 83 ms for 5,000 points.
@@ -125,19 +167,7 @@ Eigen::MatrixXd conjugate_gradients(const Eigen::SparseMatrix<double>& L, const 
   for (int it = 0; it < max_iterations; ++it) {
     const Eigen::VectorXd rnorm = R.colwise().norm().transpose();
     if ((rnorm.array() <= tol * bnorm.array()).all()) return X;
-    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 512), [&](const auto& r) {
-      const int* outer = L.outerIndexPtr();
-      const int* inner = L.innerIndexPtr();
-      const double* val = L.valuePtr();
-      for (Eigen::Index j = r.begin(); j < r.end(); ++j) {
-        double* q = Q.data() + j * m;
-        std::fill(q, q + m, 0.0);
-        for (int e = outer[j]; e < outer[j + 1]; ++e) {
-          const double* pr = P.data() + Eigen::Index(inner[e]) * m;
-          for (Eigen::Index c = 0; c < m; ++c) q[c] += val[e] * pr[c];
-        }
-      }
-    });
+    multiply(L, P, Q);
     const Eigen::VectorXd pq = (P.cwiseProduct(Q)).colwise().sum().transpose();
     Eigen::VectorXd alpha(m);
     for (Eigen::Index c = 0; c < m; ++c) alpha[c] = pq[c] > 0 ? rz[c] / pq[c] : 0.0;
