@@ -45,7 +45,7 @@ class KdTree {
   };
   // The k best candidates so far, sorted by distance (k is small).
   struct Best {
-    explicit Best(int k) : k(k) {}
+    explicit Best(int k) : k(k) { items.reserve(std::size_t(k) + 1); }
     int k;
     std::vector<std::pair<double, int>> items;
     double worst() const {
@@ -93,8 +93,9 @@ class KdTree {
       for (int i = nd.begin; i < nd.end; ++i) {
         const int p = order_[i];
         if (p == self) continue;
+        const double* x = &data_[std::size_t(p) * d_];
         double d2 = 0;
-        for (int a = 0; a < d_; ++a) d2 += (q[a] - coord(p, a)) * (q[a] - coord(p, a));
+        for (int a = 0; a < d_; ++a) d2 += (q[a] - x[a]) * (q[a] - x[a]);
         best.offer(d2, p);
       }
       return;
@@ -295,6 +296,7 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
   Eigen::VectorXd degree = Eigen::VectorXd::Zero(nr);
   Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(nr, cols);
   std::vector<Eigen::Triplet<double>> off;
+  off.reserve(2 * pairs.size() + std::size_t(nr));
   for (std::size_t e = 0; e < pairs.size(); ++e) {
     if (!(w[e] > 0)) continue;
     ++res.edges;
@@ -326,7 +328,15 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
     Eigen::SparseMatrix<double> L(nr, nr);
     L.setFromTriplets(off.begin(), off.end());
     L.makeCompressed();
-    f = conjugate_gradients(L, rhs, p.tolerance);
+    if (paper) {
+      f = conjugate_gradients(L, rhs, p.tolerance);
+    } else {
+      // Harmonic class scores of a reached point sum to one (L_uu 1 = W_ul 1): the last
+      // column follows from the others.
+      f.resize(nr, m);
+      f.leftCols(m - 1) = conjugate_gradients(L, rhs.leftCols(m - 1), p.tolerance);
+      f.col(m - 1) = Eigen::VectorXd::Ones(nr) - f.leftCols(m - 1).rowwise().sum();
+    }
   }
 
   if (paper) {
