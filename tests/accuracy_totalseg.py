@@ -130,10 +130,11 @@ def choose_marks(ct, masks):
                 if any(abs(z - pz) + abs(u - pu) <= 12 for pv, pz, pu, _ in picked if pv == view):
                     continue
                 mark = _mark(ct, rid, name, view, z, u, start, tf_spec, spacing)
-                # The user checks what the ray shows: its visible samples must be the tissue.
-                o, d = C.mark_rays(mark, ct, 0)
-                seen = sinew.sample_ray(ct, tf, o[0], d[0])
-                reps = [seen["voxels"][i] for i in seen["representatives"]]
+                # The user checks what the brush shows: what its rays see must be the tissue.
+                reps = []
+                for o, d in zip(*C.mark_rays(mark, ct, C.DEFAULTS["brush_radius_px"])):
+                    seen = sinew.sample_ray(ct, tf, o, d)
+                    reps += [seen["voxels"][i] for i in seen["representatives"]]
                 if reps and all(flat[v] for v in reps):
                     picked.append((view, z, u, start))
                     marks.append(mark)
@@ -200,9 +201,9 @@ def evaluate(data_dir=DEFAULT_DATA, params=None):
     return results, marks
 
 
-# Chosen on this CT: the soft-tissue range quantised to the 256 SRM levels (2 HU a level)
-# and a large Q, so that regions stop merging before differently seeded ones meet.
-PARAMS = {"fill_unseeded": True, "value_range": [-200, 300], "srm_q": 4096}
+# Chosen on this CT: the soft-tissue range quantised to the 256 SRM levels (2 HU a level);
+# Q stays at its default (4096 and 256 were worse on balance).
+PARAMS = {"fill_unseeded": True, "value_range": [-200, 300]}
 REPORTED = ["skeletal_muscle", "subcutaneous_fat", "torso_fat", "kidneys", "colon", "liver", "bone"]
 
 
