@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from ._native import (Classification, SinewError, Volume, camera_rays, index_rays_to_world,
-                      write_vdb)
+                      sample_ray, write_vdb)
 
 # The session file's "classification" defaults (DESIGN section 9). Other keys are passed to
 # the native classifier (see Classification.configure) and checked there.
@@ -40,6 +40,13 @@ def mark_rays(mark, volume, brush_radius_px=DEFAULTS["brush_radius_px"], field="
     """World rays (origins, directions) of a session mark: a bare ray or a pixel + camera."""
     if not isinstance(mark, dict):
         raise SinewError(f"{field}: must be an object")
+    if "rays" in mark:  # explicit world rays, as the Blender viewport casts them
+        rays = mark["rays"]
+        if not isinstance(rays, list) or not rays:
+            raise SinewError(f"{field}.rays: must be a non-empty list of {{origin, direction}}")
+        o = np.array([_vec3(r.get("origin"), f"{field}.rays[{i}].origin") for i, r in enumerate(rays)])
+        d = np.array([_vec3(r.get("direction"), f"{field}.rays[{i}].direction") for i, r in enumerate(rays)])
+        return o, d
     if "ray" in mark:
         ray = mark["ray"]
         o = _vec3(ray.get("origin"), f"{field}.ray.origin")[None, :]
@@ -71,7 +78,18 @@ def mark_rays(mark, volume, brush_radius_px=DEFAULTS["brush_radius_px"], field="
                            ortho_scale=float(cam.get("ortho_scale", 1.0)),
                            size=[int(size[0]), int(size[1])], pixel=[float(pixel[0]), float(pixel[1])],
                            radius_px=float(radius))
-    raise SinewError(f"{field}: needs 'ray', or 'pixel' and 'camera'")
+    raise SinewError(f"{field}: needs 'ray', 'rays', or 'pixel' and 'camera'")
+
+
+def mark_anchor(volume, mark, transfer_function):
+    """The world point where the mark's central ray first meets visible tissue (where a
+    viewport draws the mark); raises SinewError when the ray sees nothing of the volume."""
+    origins, directions = mark_rays(mark, volume, brush_radius_px=0)
+    r = sample_ray(volume, transfer_function, origins[0], directions[0])
+    if not r["hit"] or not r["voxels"]:
+        raise SinewError("the mark's ray sees nothing of the volume under this transfer function")
+    i, j, k = np.unravel_index(r["voxels"][0], tuple(volume.dims), order="F")
+    return _index_point_to_world(volume, np.array([i, j, k], dtype=float))
 
 
 def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=None):

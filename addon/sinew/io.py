@@ -33,6 +33,20 @@ def load_volume(spec, base_dir, field="volume"):
     return _native.read_volume(path)
 
 
+_volume_cache = {}
+
+
+def cached_volume(path):
+    """The volume at `path`, read once per file version: re-classifying after a click must
+    not re-read the CT."""
+    key = (os.path.abspath(path), os.stat(path).st_mtime_ns)
+    vol = _volume_cache.get(key)
+    if vol is None:
+        _volume_cache.clear()  # one CT at a time is what a session works on
+        vol = _volume_cache[key] = _native.read_volume(path)
+    return vol
+
+
 def _metadata(volume, **extra):
     from . import __version__
 

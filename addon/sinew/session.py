@@ -58,10 +58,14 @@ def output_dir(session, base_dir, override=None):
 
 
 def run_session(session, base_dir, out_dir=None, log=print):
-    """Runs the headless stages: load the volume, write ct.vdb, report.json.
+    """Runs the headless stages: load the volume and write ct.vdb; classify when the session
+    has marks (labels.vdb); model its muscles (muscles.vdb, fibers.json); report.json.
 
-    Returns (report dict, loaded volume, transfer-function spec) so a caller (the Blender
-    batch entry) can go on to render without reading the CT twice."""
+    Returns (report, CT volume, transfer-function spec, label volume or None) so a caller
+    (the Blender batch entry) can go on to render without recomputing anything."""
+    from .classification import classify_session
+    from .modeling import model_session_muscles
+
     check_session(session)
     out = output_dir(session, base_dir, out_dir)
     os.makedirs(out, exist_ok=True)
@@ -86,5 +90,22 @@ def run_session(session, base_dir, out_dir=None, log=print):
     report["outputs"]["ct"] = ct_path
     log(f"sinew: wrote {ct_path}")
 
+    labels = None
+    if session.get("marks"):
+        labels, creport = classify_session(session, volume, transfer_function(tf_spec), out_dir=out,
+                                           resolve_tf=transfer_function)
+        report["classification"] = creport
+        report["timings_s"]["classification"] = creport["timings_s"]["total"]
+        report["outputs"]["labels"] = creport["labels_path"]
+        counts = ", ".join(f"{n} {r['voxels']}" for n, r in creport["regions"].items())
+        log(f"sinew: classified in {creport['timings_s']['total']:.2f} s: {counts} voxels")
+
+    if session.get("muscles"):
+        mreport = model_session_muscles(session, volume, labels, base_dir, out)
+        report["muscles"] = mreport
+        report["timings_s"]["muscles"] = sum(mreport["timings_s"].values())
+        report["outputs"].update({f"muscles_{k}": v for k, v in mreport["files"].items()})
+        log(f"sinew: modeled {len(mreport['muscles'])} muscles into {mreport['files'].get('vdb')}")
+
     io.write_json(os.path.join(out, "report.json"), report)
-    return report, volume, tf_spec
+    return report, volume, tf_spec, labels

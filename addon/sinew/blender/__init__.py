@@ -1,8 +1,8 @@
 """Blender side of Sinew: properties, operators, panels. Loaded only inside Blender."""
 
-from . import ct_object, operators, panels, properties
+from . import classify_ops, ct_object, marks, operators, panels, properties, regions
 
-MODULES = (properties, ct_object, operators, panels)
+MODULES = (properties, regions, ct_object, operators, marks, classify_ops, panels)
 
 
 def register():

@@ -13,7 +13,7 @@ from . import ct_object, render
 def run(session_path, log=print):
     session, base = load_session(session_path)
     out = output_dir(session, base)
-    report, volume, tf_spec = run_session(session, base, log=log)
+    report, volume, tf_spec, labels = run_session(session, base, log=log)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     blend = os.path.join(out, "scene.blend")

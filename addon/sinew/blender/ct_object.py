@@ -8,7 +8,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from .. import io
-from . import materials
+from . import materials, regions
 
 MM_TO_M = 0.001  # one Blender unit is one metre; CT files are in millimetres
 
@@ -73,6 +73,7 @@ def import_ct(context, path, preset):
         volume = io.load_volume(path, os.getcwd())
         wm.progress_update(1)
         obj = add_ct_object(context, volume, resolve_spec(preset), ct_name(path), preset)
+        regions.ensure_default_regions(context.scene)
         wm.progress_update(3)
     finally:
         wm.progress_end()

@@ -10,6 +10,12 @@ def active_ct(context):
     return obj if obj is not None and obj.type == "VOLUME" and obj.sinew_ct.is_ct else None
 
 
+def find_ct(context):
+    """The active CT volume, else the first one in the scene."""
+    return active_ct(context) or next(
+        (o for o in context.scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct), None)
+
+
 class SINEW_PT_volume(bpy.types.Panel):
     bl_idname = "SINEW_PT_volume"
     bl_label = "CT Volume"
@@ -42,7 +48,74 @@ class SINEW_PT_volume(bpy.types.Panel):
         layout.template_color_ramp(ramp, "color_ramp", expand=True)
 
 
-CLASSES = (SINEW_PT_volume,)
+class SINEW_UL_regions(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
+        row = layout.row(align=True)
+        row.prop(item, "color", text="")
+        row.prop(item, "name", text="", emboss=False)
+        n = sum(1 for m in context.scene.sinew.marks if m.region_id == item.region_id)
+        row.label(text=f"{n} marks")
+
+
+class SINEW_PT_classify(bpy.types.Panel):
+    bl_idname = "SINEW_PT_classify"
+    bl_label = "Classify"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Sinew"
+
+    def draw(self, context):
+        import json
+
+        layout = self.layout
+        s = context.scene.sinew
+        if find_ct(context) is None:
+            layout.label(text="Import a CT volume first")
+            return
+        row = layout.row()
+        row.template_list("SINEW_UL_regions", "", s, "regions", s, "active_region_index")
+        col = row.column(align=True)
+        col.operator("sinew.region_add", icon="ADD", text="")
+        col.operator("sinew.region_remove", icon="REMOVE", text="")
+        layout.operator("sinew.mark_points", icon="RESTRICT_SELECT_OFF")
+        row = layout.row(align=True)
+        row.operator("sinew.remove_last_mark", icon="BACK", text="Undo mark")
+        row.operator("sinew.clear_marks", icon="TRASH", text="Clear")
+        layout.prop(s, "show_marks")
+        layout.label(text=f"{len(s.marks)} marks")
+        layout.operator("sinew.classify", icon="PLAY")
+        layout.prop(s, "display", expand=True)
+        if s.last_report:
+            report = json.loads(s.last_report)
+            ct = find_ct(context)
+            voxel_ml = (ct.sinew_ct.spacing[0] * ct.sinew_ct.spacing[1] * ct.sinew_ct.spacing[2]) / 1000.0
+            box = layout.box()
+            for name, r in report.get("regions", {}).items():
+                row = box.row()
+                row.label(text=name)
+                row.label(text=f"{r['voxels']} vox")
+                row.label(text=f"{r['voxels'] * voxel_ml:.1f} mL")
+        row = layout.row(align=True)
+        row.operator("sinew.save_session", icon="EXPORT")
+        row.operator("sinew.load_session", icon="IMPORT")
+
+
+class SINEW_PT_classify_parameters(bpy.types.Panel):
+    bl_idname = "SINEW_PT_classify_parameters"
+    bl_label = "Parameters"
+    bl_parent_id = "SINEW_PT_classify"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Sinew"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.sinew
+        for p in ("mode", "theta", "sigma", "srm_q", "brush_radius_px", "fill_unseeded"):
+            self.layout.prop(s, p)
+
+
+CLASSES = (SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters)
 
 
 def register():

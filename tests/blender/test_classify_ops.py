@@ -1,0 +1,131 @@
+"""The Classify panel's operators in background mode, on a phantom with known anatomy."""
+import json
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Vector
+
+import sinew
+from sinew.blender import materials
+
+# Fat (-100 HU) shown, everything else clear: window [-1024, 1500].
+FAT_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
+          "stops": [[0.0, 0, 0, 0, 0], [0.30, 1, 0.9, 0.4, 0], [0.35, 1, 0.9, 0.4, 0.3],
+                    [0.39, 1, 0.9, 0.4, 0.3], [0.41, 1, 0.9, 0.4, 0]]}
+# Air (-1024 HU) faintly blue, tissue clear.
+AIR_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
+          "stops": [[0.0, 0.2, 0.4, 1, 0.05], [0.05, 0.2, 0.4, 1, 0.05], [0.1, 0, 0, 0, 0]]}
+
+
+def _camera(name, location, look_at):
+    cam = bpy.data.objects.new(name, bpy.data.cameras.new(name))
+    cam.location = location
+    direction = Vector(look_at) - Vector(location)
+    cam.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+    bpy.context.scene.collection.objects.link(cam)
+    bpy.context.view_layer.update()
+    return cam
+
+
+def _pixel_of(scene, cam, world_point):
+    from bpy_extras.object_utils import world_to_camera_view
+
+    co = world_to_camera_view(scene, cam, Vector(world_point))
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    return (co.x * w, (1 - co.y) * h)  # y down from the top-left
+
+
+@pytest.fixture
+def scene_with_ct(addon, small_ct):
+    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_muscle")
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 200
+    ct = bpy.context.active_object
+    # The phantom's axis runs along z through (120, 215) mm; 60 mm tall from z = 300.
+    cam = _camera("front", (0.120, 0.100, 0.330), (0.120, 0.215, 0.330))
+    return scene, ct, cam
+
+
+def region_id(scene, name):
+    return next(r.region_id for r in scene.sinew.regions if r.name == name)
+
+
+def test_marks_classify_and_show_labels(scene_with_ct):
+    scene, ct, cam = scene_with_ct
+    ids = {n: region_id(scene, n) for n in ("air", "fat", "muscle", "bone")}
+    # Bone in the middle, muscle 7 mm off the axis (x), at mid height, under the muscle preset;
+    # then fat 11.5 mm off the axis under a ramp edited to show fat (the paper's refinement).
+    def mark(name, dx):
+        px = _pixel_of(scene, cam, ((120 + dx) * 1e-3, 0.215, 0.330))
+        assert bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=ids[name]) == {"FINISHED"}
+
+    for name, dx in (("bone", 0.0), ("muscle", 7.0), ("muscle", -7.0)):
+        mark(name, dx)
+    materials.set_transfer_function(ct.active_material, FAT_TF)
+    for dx in (11.5, -11.5):
+        mark("fat", dx)
+    materials.set_transfer_function(ct.active_material, AIR_TF)
+    for dx in (17.0, -17.0):
+        mark("air", dx)
+    assert len(scene.sinew.marks) == 7
+    mark = scene.sinew.marks[0]
+    assert json.loads(mark.camera_json)["type"] == "PERSP"
+    assert json.loads(mark.transfer_function_json)["window"] == [-1024.0, 1500.0]
+    # The bone mark is drawn where its ray first meets visible tissue: the muscle's front
+    # (fat is nearly clear under the muscle preset), 10 mm before the axis.
+    assert mark.anchor.y == pytest.approx(0.215 - 0.010, abs=0.0015)
+    scene.sinew.fill_unseeded = True  # edge voxels (high gradient) join their neighbours
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    labels = next(o for o in scene.objects if o.get("sinew_labels"))
+    assert [g.name for g in labels.data.grids] == ["label"]
+    report = json.loads(scene.sinew.last_report)
+    assert report["regions"]["bone"]["voxels"] > 0 and report["regions"]["muscle"]["voxels"] > 0
+    back = sinew.read_vdb(bpy.path.abspath(labels.data.filepath), "label")
+    assert np.isin(back.values, [0] + list(ids.values())).all()
+    # The phantom's bone cylinder (r < 4 mm), muscle ring (4..10) and fat ring (10..13),
+    # 60 mm tall, in 1 mm voxels.
+    expected = {"air": 40 * 30 * 60 - np.pi * 169 * 60, "bone": np.pi * 16 * 60, "muscle": np.pi * (100 - 16) * 60, "fat": np.pi * (169 - 100) * 60}
+    for name, n in expected.items():
+        assert report["regions"][name]["voxels"] == pytest.approx(n, rel=0.25), name
+    # Changing a region's colour re-colours the labels without re-classifying.
+    scene.sinew.regions[ids["bone"] - 1].color = (0, 1, 0)
+    ramp = labels.active_material.node_tree.nodes["Sinew Region Colours"].color_ramp
+    assert tuple(ramp.evaluate(ids["bone"] / 255.0))[:3] == pytest.approx((0, 1, 0))
+
+
+def test_classify_without_marks_or_with_one_region_is_reported(scene_with_ct):
+    scene, ct, cam = scene_with_ct
+    with pytest.raises(RuntimeError, match="no marks"):
+        bpy.ops.sinew.classify()
+    px = _pixel_of(scene, cam, (0.120, 0.215, 0.330))
+    bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=region_id(scene, "bone"))
+    before = set(bpy.data.objects.keys())
+    with pytest.raises(RuntimeError, match="Sinew: cannot classify"):
+        bpy.ops.sinew.classify()
+    assert set(bpy.data.objects.keys()) == before
+
+
+def test_mark_that_misses_is_refused(scene_with_ct):
+    scene, ct, cam = scene_with_ct
+    with pytest.raises(RuntimeError, match="mark not added"):
+        bpy.ops.sinew.add_mark(camera="front", pixel=(1, 1), region_id=region_id(scene, "bone"))
+    assert len(scene.sinew.marks) == 0
+
+
+def test_session_round_trip(scene_with_ct, tmp_path):
+    scene, ct, cam = scene_with_ct
+    px = _pixel_of(scene, cam, (0.120, 0.215, 0.330))
+    bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=region_id(scene, "bone"))
+    bpy.ops.sinew.region_add(name="tendon", color=(1, 1, 1))
+    path = str(tmp_path / "s.json")
+    assert bpy.ops.sinew.save_session(filepath=path) == {"FINISHED"}
+    saved = json.load(open(path))
+    bpy.ops.wm.read_factory_settings(use_empty=True)  # the add-on stays registered
+    assert bpy.ops.sinew.load_session(filepath=path) == {"FINISHED"}
+    s = bpy.context.scene.sinew
+    assert [r.name for r in s.regions] == [r["name"] for r in saved["regions"]]
+    assert len(s.marks) == 1 and s.marks[0].region_id == saved["marks"][0]["region"]
+    assert json.loads(s.marks[0].camera_json) == saved["marks"][0]["camera"]
+    ct2 = next(o for o in bpy.context.scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct)
+    assert ct2.sinew_ct.source == saved["volume"]["path"]
