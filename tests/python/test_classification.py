@@ -103,7 +103,7 @@ def test_bad_input_gives_clear_errors(phantom):
     missing = {"region": P.AIR, "ray": {"space": "index", "origin": [-5, 500, 24], "direction": [1, 0, 0]}}
     with pytest.raises(sinew.SinewError, match=r"marks\[1\].*miss the volume"):
         C.classify(volume, tf, P.REGIONS, [through_bone, missing])
-    with pytest.raises(sinew.SinewError, match="needs 'ray', or 'pixel' and 'camera'"):
+    with pytest.raises(sinew.SinewError, match="needs 'ray', 'rays', or 'pixel' and 'camera'"):
         C.classify(volume, tf, P.REGIONS, [{"region": 1}])
     with pytest.raises(sinew.SinewError, match="unknown parameter 'sigmaa'"):
         C.classify(volume, tf, P.REGIONS, [through_bone], {"sigmaa": 1})
