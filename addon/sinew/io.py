@@ -4,6 +4,8 @@ import json
 import os
 import tempfile
 
+import numpy as np
+
 from . import _native
 from .transfer import SpecError
 
@@ -70,6 +72,19 @@ def write_blender_ct_vdb(volume, path):
     _native.write_vdb(path, [(CT_GRID, shifted, 0.0, False)],
                       _metadata(volume, sinew_value_offset=offset))
     return offset
+
+
+def region_grid(region_id):
+    return f"region_{region_id}"
+
+
+def write_region_masks_vdb(path, labels, region_ids, metadata):
+    """One 0/1 grid per region (`region_<id>`) of a label volume, for renderers: a single
+    id grid would be interpolated into the ids between two regions at every boundary."""
+    ids = np.rint(labels.values).astype(np.int32)
+    masks = [(region_grid(i), _native.Volume((ids == i).astype(np.float32), labels.index_to_world, ""),
+              0.0, True) for i in region_ids]
+    _native.write_vdb(path, masks, metadata)
 
 
 def write_json(path, obj):

@@ -26,8 +26,8 @@ def test_batch_renders_the_session_and_writes_its_vdb(small_ct, tmp_path):
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr
     out = tmp_path / "out"
     report = json.loads((out / "report.json").read_text())
-    assert report["outputs"]["render"] == str(out / "render.png")
-    assert report["timings_s"]["render"] > 0
+    assert report["outputs"]["render_ct"] == str(out / "render.png")
+    assert report["timings_s"]["render_ct"] > 0
     assert sinew.read_vdb(str(out / "ct.vdb")).value_range[1] == 1200
     img = bpy.data.images.load(str(out / "render.png"))
     px = np.array(img.pixels[:]).reshape(60, 40, 4)[..., :3]

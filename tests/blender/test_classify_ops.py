@@ -78,11 +78,10 @@ def test_marks_classify_and_show_labels(scene_with_ct):
     scene.sinew.fill_unseeded = True  # edge voxels (high gradient) join their neighbours
     assert bpy.ops.sinew.classify() == {"FINISHED"}
     labels = next(o for o in scene.objects if o.get("sinew_labels"))
-    assert [g.name for g in labels.data.grids] == ["label"]
     report = json.loads(scene.sinew.last_report)
     assert report["regions"]["bone"]["voxels"] > 0 and report["regions"]["muscle"]["voxels"] > 0
-    back = sinew.read_vdb(bpy.path.abspath(labels.data.filepath), "label")
-    assert np.isin(back.values, [0] + list(ids.values())).all()
+    bone_mask = sinew.read_vdb(bpy.path.abspath(labels.data.filepath), f"region_{ids['bone']}")
+    assert set(np.unique(bone_mask.values)) <= {0.0, 1.0}
     # The phantom's bone cylinder (r < 4 mm), muscle ring (4..10) and fat ring (10..13),
     # 60 mm tall, in 1 mm voxels.
     expected = {"air": 40 * 30 * 60 - np.pi * 169 * 60, "bone": np.pi * 16 * 60, "muscle": np.pi * (100 - 16) * 60, "fat": np.pi * (169 - 100) * 60}
@@ -90,8 +89,10 @@ def test_marks_classify_and_show_labels(scene_with_ct):
         assert report["regions"][name]["voxels"] == pytest.approx(n, rel=0.25), name
     # Changing a region's colour re-colours the labels without re-classifying.
     scene.sinew.regions[ids["bone"] - 1].color = (0, 1, 0)
-    ramp = labels.active_material.node_tree.nodes["Sinew Region Colours"].color_ramp
-    assert tuple(ramp.evaluate(ids["bone"] / 255.0))[:3] == pytest.approx((0, 1, 0))
+    bone = next(n for n in labels.active_material.node_tree.nodes
+                if n.get("sinew_region_colour") == ids["bone"])
+    assert tuple(bone.inputs["Color"].default_value)[:3] == pytest.approx((0, 1, 0))
+    assert {g.name for g in labels.data.grids} >= {f"region_{i}" for i in ids.values()}
 
 
 def test_classify_without_marks_or_with_one_region_is_reported(scene_with_ct):

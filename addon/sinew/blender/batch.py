@@ -1,5 +1,6 @@
 """The session run inside Blender: the headless stages, then the CT scene and its render."""
 
+import json
 import os
 import time
 
@@ -7,7 +8,7 @@ import bpy
 
 from .. import io
 from ..session import load_session, output_dir, run_session
-from . import ct_object, render
+from . import classify_ops, ct_object, label_object, render
 
 
 def run(session_path, log=print):
@@ -20,6 +21,7 @@ def run(session_path, log=print):
     bpy.ops.wm.save_as_mainfile(filepath=blend)  # so the VDB cache goes beside it
     obj = ct_object.add_ct_object(bpy.context, volume, tf_spec, ct_object.ct_name(volume.source),
                                   tf_spec.get("preset", "CUSTOM"))
+    classify_ops.apply_session_state(scene, session, obj, volume)
     settings = session.get("output", {}).get("render", {})
     size = settings.get("size", [800, 800])
     render.setup_cycles(scene, size, settings.get("samples", 32))
@@ -27,11 +29,22 @@ def run(session_path, log=print):
         render.camera_from_spec(scene, settings["camera"])
     else:
         render.frame_camera(scene, obj, size)
-    t = time.perf_counter()
-    png = render.render_to(scene, os.path.join(out, "render.png"))
-    report["timings_s"]["render"] = time.perf_counter() - t
-    report["outputs"]["render"] = png
-    log(f"sinew: rendered {png} in {report['timings_s']['render']:.1f} s")
+
+    def render_png(name, key):
+        t = time.perf_counter()
+        png = render.render_to(scene, os.path.join(out, name))
+        report["timings_s"][f"render_{key}"] = time.perf_counter() - t
+        report["outputs"][f"render_{key}"] = png
+        log(f"sinew: rendered {png} in {report['timings_s'][f'render_{key}']:.1f} s")
+
+    render_png("render.png", "ct")
+    if labels is not None:
+        names = json.dumps(session.get("regions", []))
+        label_obj = label_object.show_labels(bpy.context, obj, labels, names)
+        obj.hide_render = True
+        render_png("render_labels.png", "labels")
+        obj.hide_render = False
+        label_obj.data.filepath = bpy.path.relpath(label_obj.data.filepath)
     obj.data.filepath = bpy.path.relpath(obj.data.filepath)
     bpy.ops.wm.save_mainfile()
     report["outputs"]["blend"] = blend

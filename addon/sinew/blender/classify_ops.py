@@ -6,6 +6,7 @@ import time
 
 import bpy
 from bpy_extras.io_utils import ExportHelper, ImportHelper
+from mathutils import Vector
 
 from .. import SinewError, io
 from ..session import SCHEMA_VERSION, load_session
@@ -21,7 +22,8 @@ def scene_to_session(scene, ct_obj):
         "sinew_session": SCHEMA_VERSION,
         "volume": {"path": ct_obj.sinew_ct.source},
         "transfer_function": materials.get_transfer_function(ct_obj.active_material),
-        "regions": [{"id": r.region_id, "name": r.name, "color": list(r.color)} for r in s.regions],
+        "regions": [{"id": r.region_id, "name": r.name, "color": list(r.color), "opacity": r.opacity}
+                    for r in s.regions],
         "marks": [regions.mark_to_session(m) for m in s.marks],
         "classification": {"mode": s.mode, "theta": s.theta, "sigma": s.sigma, "srm_q": s.srm_q,
                            "brush_radius_px": s.brush_radius_px, "fill_unseeded": s.fill_unseeded},
@@ -39,29 +41,41 @@ def session_into_scene(context, session, base_dir):
     if ct is None:
         ct = ct_object.import_ct(context, path, tf.get("preset", "ct_muscle"))
     materials.set_transfer_function(ct.active_material, tf)
+    apply_session_state(scene, session, ct, io.cached_volume(ct.sinew_ct.source))
+    return ct
+
+
+def apply_session_state(scene, session, ct_obj, volume):
+    """A session's regions, marks and classification parameters into the scene; `volume`
+    is the CT's native volume (index-space rays become world rays, marks get anchors)."""
+    from .. import classification
+
     s = scene.sinew
     s.regions.clear()
+    s.next_region_id = 1
     for r in session.get("regions", []):
-        reg = s.regions.add()
-        reg.region_id, reg.name, reg.color = r["id"], r["name"], r.get("color", (0.5, 0.5, 0.5))
-    s.next_region_id = max([r.region_id for r in s.regions] + [0]) + 1
+        regions.add_region(scene, r["name"], r.get("color", (0.5, 0.5, 0.5)), r.get("opacity"), r["id"])
     regions.ensure_default_regions(scene)
     s.marks.clear()
     for mk in session.get("marks", []):
         m = s.marks.add()
         m.region_id = mk["region"]
         m.pixel = mk.get("pixel", (0, 0))
-        if "rays" in mk:
-            m.rays_json = json.dumps([[*r["origin"], *r["direction"]] for r in mk["rays"]])
-        elif "ray" in mk:
-            m.rays_json = json.dumps([[*mk["ray"]["origin"], *mk["ray"]["direction"]]])
-        m.camera_json = json.dumps(mk["camera"]) if "camera" in mk else ""
-        m.transfer_function_json = json.dumps(resolve_spec(mk["transfer_function"])) if "transfer_function" in mk else ""
+        if "camera" in mk:
+            m.camera_json = json.dumps(mk["camera"])
+        else:
+            origins, directions = classification.mark_rays(mk, volume)
+            m.rays_json = json.dumps([[*o, *d] for o, d in zip(origins.tolist(), directions.tolist())])
+        tf = resolve_spec(mk.get("transfer_function", session.get("transfer_function", "ct_muscle")))
+        m.transfer_function_json = json.dumps(tf)
+        try:
+            m.anchor = ct_obj.matrix_world @ Vector(classification.mark_anchor(volume, mk, transfer_function(tf)))
+        except SinewError:
+            pass  # drawn at the origin; classifying will name the mark that sees nothing
     c = session.get("classification", {})
     for key in ("mode", "theta", "sigma", "srm_q", "brush_radius_px", "fill_unseeded"):
         if key in c:
             setattr(s, key, c[key])
-    return ct
 
 
 class SINEW_OT_classify(bpy.types.Operator):

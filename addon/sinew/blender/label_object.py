@@ -1,88 +1,110 @@
-"""The label Volume object beside the CT: one colour per region, from the region list."""
+"""The label Volume object beside the CT: one colour and opacity per region, from the
+region list. Each region is its own 0/1 grid so rendering never blends two region ids."""
 
+import math
 import os
 
 import bpy
 
-from .. import _native
+from .. import io
 from . import ct_object
 
-LABEL_GRID = "label"
-RAMP = "Sinew Region Colours"
-LABEL_ALPHA = 0.35  # opacity per voxel of a labeled voxel
+
+def _region_nodes(mat):
+    return {n["sinew_region"]: n for n in mat.node_tree.nodes if "sinew_region" in n}
 
 
-def label_material(name):
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
+def build_label_material(mat, regions, voxel_size):
+    """(Re)builds the node tree: per region, grid mask x density drives an emission in the
+    region's colour and an absorption; all are added up. voxel_size: one voxel in Blender
+    units, which turns opacity per voxel into density."""
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
-    attr = nodes.new("ShaderNodeAttribute")
-    attr.attribute_name = LABEL_GRID
-    attr.location = (-700, 0)
-    scale = nodes.new("ShaderNodeMath")
-    scale.operation = "DIVIDE"
-    scale.inputs[1].default_value = 255.0
-    scale.location = (-520, 0)
-    ramp = nodes.new("ShaderNodeValToRGB")
-    ramp.name = ramp.label = RAMP
-    ramp.color_ramp.interpolation = "CONSTANT"
-    ramp.location = (-340, 0)
-    emission = nodes.new("ShaderNodeEmission")
-    emission.location = (0, 100)
-    absorption = nodes.new("ShaderNodeVolumeAbsorption")
-    absorption.inputs["Color"].default_value = (0, 0, 0, 1)
-    absorption.location = (0, -100)
-    add = nodes.new("ShaderNodeAddShader")
-    add.location = (200, 0)
     out = nodes.new("ShaderNodeOutputMaterial")
-    out.location = (400, 0)
-    links.new(attr.outputs["Fac"], scale.inputs[0])
-    links.new(scale.outputs[0], ramp.inputs["Fac"])
-    links.new(ramp.outputs["Color"], emission.inputs["Color"])
-    links.new(ramp.outputs["Alpha"], emission.inputs["Strength"])
-    links.new(ramp.outputs["Alpha"], absorption.inputs["Density"])
-    links.new(emission.outputs[0], add.inputs[0])
-    links.new(absorption.outputs[0], add.inputs[1])
-    links.new(add.outputs[0], out.inputs["Volume"])
-    return mat
+    out.location = (600, 0)
+    total = None
+    for k, r in enumerate(regions):
+        y = -220 * k
+        attr = nodes.new("ShaderNodeAttribute")
+        attr.attribute_name = io.region_grid(r.region_id)
+        attr.location = (-600, y)
+        density = nodes.new("ShaderNodeMath")
+        density.operation = "MULTIPLY"
+        density["sinew_region"] = r.region_id  # holds the opacity
+        density.location = (-400, y)
+        emission = nodes.new("ShaderNodeEmission")
+        emission["sinew_region_colour"] = r.region_id
+        emission.location = (-200, y)
+        absorption = nodes.new("ShaderNodeVolumeAbsorption")
+        absorption.inputs["Color"].default_value = (0, 0, 0, 1)
+        absorption.location = (-200, y - 100)
+        both = nodes.new("ShaderNodeAddShader")
+        both.location = (0, y)
+        links.new(attr.outputs["Fac"], density.inputs[0])
+        links.new(density.outputs[0], emission.inputs["Strength"])
+        links.new(density.outputs[0], absorption.inputs["Density"])
+        links.new(emission.outputs[0], both.inputs[0])
+        links.new(absorption.outputs[0], both.inputs[1])
+        if total is None:
+            total = both
+        else:
+            add = nodes.new("ShaderNodeAddShader")
+            add.location = (200, y)
+            links.new(total.outputs[0], add.inputs[0])
+            links.new(both.outputs[0], add.inputs[1])
+            total = add
+    if total is not None:
+        links.new(total.outputs[0], out.inputs["Volume"])
+    set_label_colours(mat, regions, voxel_size)
+
+
+def set_label_colours(mat, regions, voxel_size):
+    by_id = {r.region_id: r for r in regions}
+    for n in mat.node_tree.nodes:
+        if "sinew_region" in n and n["sinew_region"] in by_id:
+            opacity = min(by_id[n["sinew_region"]].opacity, 0.999)
+            n.inputs[1].default_value = -math.log(1.0 - opacity) / voxel_size
+        if "sinew_region_colour" in n and n["sinew_region_colour"] in by_id:
+            n.inputs["Color"].default_value = (*by_id[n["sinew_region_colour"]].color, 1.0)
 
 
 def update_label_colours(scene):
-    """Rewrites every label material's ramp from the region list (no re-classification)."""
-    regions = sorted(scene.sinew.regions, key=lambda r: r.region_id)
+    """Re-colours every label object from the region list (no re-classification); a region
+    list that changed shape rebuilds the material."""
+    regions = list(scene.sinew.regions)
     for obj in scene.objects:
         if obj.type != "VOLUME" or not obj.get("sinew_labels") or not obj.active_material:
             continue
-        ramp = obj.active_material.node_tree.nodes[RAMP].color_ramp
-        elements = ramp.elements
-        while len(elements) > 1:
-            elements.remove(elements[-1])
-        elements[0].position = 0.0
-        elements[0].color = (0, 0, 0, 0)
-        # Constant ramp: id j occupies [(j - 0.5) / 255, (j + 0.5) / 255).
-        for r in regions:
-            elements.new((r.region_id - 0.5) / 255.0).color = (*r.color, LABEL_ALPHA)
-            elements.new((r.region_id + 0.5) / 255.0).color = (0, 0, 0, 0)
+        mat = obj.active_material
+        if set(_region_nodes(mat)) != {r.region_id for r in regions}:
+            build_label_material(mat, regions, obj["sinew_voxel_size"])
+        else:
+            set_label_colours(mat, regions, obj["sinew_voxel_size"])
 
 
 def show_labels(context, ct_obj, label_volume, region_names):
-    """Writes the label volume to the cache and shows it beside the CT (replacing an old one)."""
+    """Writes the label volume's region grids to the cache and shows them beside the CT
+    (replacing an earlier result)."""
     scene = context.scene
-    name = f"{ct_obj.name} labels"
+    regions = list(scene.sinew.regions)
     path = os.path.join(ct_object.cache_dir(), f"{ct_obj.name}_labels.vdb")
-    _native.write_vdb(path, [(LABEL_GRID, label_volume, 0.0, False)],
-                      {"generator": "sinew", "regions": region_names})
+    io.write_region_masks_vdb(path, label_volume, [r.region_id for r in regions],
+                              {"generator": "sinew", "regions": region_names})
     obj = next((o for o in scene.objects if o.get("sinew_labels") == ct_obj.name), None)
     if obj is None:
+        name = f"{ct_obj.name} labels"
         data = bpy.data.volumes.new(name)
+        data.render.space = "WORLD"
         obj = bpy.data.objects.new(name, data)
         obj["sinew_labels"] = ct_obj.name
+        obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * ct_object.MM_TO_M
         obj.matrix_world = ct_obj.matrix_world
-        data.materials.append(label_material(f"{name} colours"))
+        mat = bpy.data.materials.new(f"{name} colours")
+        mat.use_nodes = True
+        data.materials.append(mat)
         scene.collection.objects.link(obj)
     obj.data.grids.unload()  # the file may have been rewritten under the same name
     obj.data.filepath = path
     obj.data.grids.load()
-    update_label_colours(scene)
+    build_label_material(obj.active_material, regions, obj["sinew_voxel_size"])
     return obj

@@ -53,6 +53,7 @@ class SINEW_UL_regions(bpy.types.UIList):
         row = layout.row(align=True)
         row.prop(item, "color", text="")
         row.prop(item, "name", text="", emboss=False)
+        row.prop(item, "opacity", text="", slider=True)
         n = sum(1 for m in context.scene.sinew.marks if m.region_id == item.region_id)
         row.label(text=f"{n} marks")
 

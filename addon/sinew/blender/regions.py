@@ -4,14 +4,16 @@ import json
 
 import bpy
 
+# name, colour, opacity per voxel of its labels (the outer layers faint, air clear).
 DEFAULT_REGIONS = (
-    ("skin", (0.93, 0.72, 0.60)),
-    ("fat", (0.95, 0.85, 0.40)),
-    ("muscle", (0.80, 0.18, 0.14)),
-    ("bone", (0.96, 0.94, 0.86)),
-    ("vessel", (0.55, 0.10, 0.45)),
-    ("air", (0.20, 0.45, 0.90)),
+    ("skin", (0.93, 0.72, 0.60), 0.03),
+    ("fat", (0.95, 0.85, 0.40), 0.01),
+    ("muscle", (0.80, 0.18, 0.14), 0.15),
+    ("bone", (0.96, 0.94, 0.86), 0.6),
+    ("vessel", (0.55, 0.10, 0.45), 0.3),
+    ("air", (0.20, 0.45, 0.90), 0.0),
 )
+DEFAULT_OPACITY = {name: a for name, _, a in DEFAULT_REGIONS}
 
 
 def _recolour(self, context):
@@ -25,6 +27,8 @@ class SinewRegion(bpy.types.PropertyGroup):
     region_id: bpy.props.IntProperty(name="Region id", min=1, max=255)
     color: bpy.props.FloatVectorProperty(name="Colour", subtype="COLOR", size=3, min=0, max=1,
                                          default=(0.5, 0.5, 0.5), update=_recolour)
+    opacity: bpy.props.FloatProperty(name="Opacity", default=0.15, min=0.0, max=1.0, update=_recolour,
+                                     description="Opacity per voxel of this region in the label volume")
 
 
 class SinewMark(bpy.types.PropertyGroup):
@@ -77,18 +81,19 @@ def ensure_default_regions(scene):
     s = scene.sinew
     if len(s.regions):
         return
-    for name, colour in DEFAULT_REGIONS:
-        add_region(scene, name, colour)
+    for name, colour, opacity in DEFAULT_REGIONS:
+        add_region(scene, name, colour, opacity)
     s.active_region_index = 2  # muscle
 
 
-def add_region(scene, name, colour):
+def add_region(scene, name, colour, opacity=None, region_id=None):
     s = scene.sinew
     r = s.regions.add()
     r.name = name
-    r.region_id = max(s.next_region_id, 1)
+    r.region_id = region_id or max(s.next_region_id, 1)
     r.color = colour
-    s.next_region_id = r.region_id + 1
+    r.opacity = DEFAULT_OPACITY.get(name, 0.15) if opacity is None else opacity
+    s.next_region_id = max(s.next_region_id, r.region_id + 1)
     return r
 
 
