@@ -98,11 +98,31 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
   const float r2 = float(radius * radius);
   Eigen::Vector3d reach;  // index-space half-extent of a world ball of the radius
   for (int a = 0; a < 3; ++a) reach[a] = radius * Linv.row(a).norm();
+  // Index-space half-extent of a world disk of the radius with unit normal u.
+  auto disk_reach = [&](const Eigen::Vector3d& u) {
+    Eigen::Vector3d r;
+    for (int a = 0; a < 3; ++a) {
+      const double ru = Linv.row(a).dot(u);
+      r[a] = radius * std::sqrt(std::max(0.0, Linv.row(a).squaredNorm() - ru * ru));
+    }
+    return r;
+  };
 
   std::vector<Segment> segs;
   for (const auto& b : bundles) {
     if (b.points.size() != std::size_t(b.fiber_count) * b.stations || b.tendon.size() != b.points.size())
       throw Error("voxelize: fiber bundle '" + b.name + "' has arrays that disagree with its counts");
+    auto tendon_segment = [&](int f, int j) { return b.is_tendon(f, j) && b.is_tendon(f, j + 1); };
+    // Unit direction of the neighbour j of segment i along fiber f; zero (a free end) when it
+    // has no length, does not exist, or is on the other side of a muscle-tendon junction
+    // (the tendon grid ends there).
+    auto direction = [&](int f, int i, int j) -> Eigen::Vector3d {
+      if (j < 0 || j + 1 >= b.stations || tendon_segment(f, i) != tendon_segment(f, j))
+        return Eigen::Vector3d::Zero();
+      const Eigen::Vector3d d = b.point(f, j + 1) - b.point(f, j);
+      const double n = d.norm();
+      return n > 0 && std::isfinite(n) ? Eigen::Vector3d(d / n) : Eigen::Vector3d::Zero();
+    };
     for (int f = 0; f < b.fiber_count; ++f)
       for (int i = 0; i + 1 < b.stations; ++i) {
         const Eigen::Vector3d& p = b.point(f, i);
@@ -117,18 +137,35 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
         s.inv_len2 = 1.0 / l2;
         const Eigen::Vector3d u = s.d / std::sqrt(l2);
         s.unit = openvdb::Vec3s(float(u.x()), float(u.y()), float(u.z()));
-        const Eigen::Vector3d a = Linv * (p - t0), c = Linv * (q - t0);
+        // The voxels this segment can be nearest to: within the radius of it, and no further
+        // past a joint than R sin(bend), because beyond that the neighbour is at least as near
+        // (a voxel off the outer side of a bend is nearest the shared vertex, which both
+        // segments reach). Free ends and sharp bends keep the full ball. The box is that of
+        // the two end shapes: a disk across the extended end, or the ball at the vertex.
+        const Eigen::Vector3d dr = disk_reach(u);
+        Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
+        auto add_end = [&](const Eigen::Vector3d& vertex, const Eigen::Vector3d& neighbour, double outwards) {
+          const double c = neighbour.dot(u);
+          if (neighbour.isZero() || c <= 0.0) {
+            const Eigen::Vector3d x = Linv * (vertex - t0);
+            lo = lo.cwiseMin(x - reach), hi = hi.cwiseMax(x + reach);
+          } else {
+            const double ext = radius * std::sqrt(std::max(0.0, 1.0 - c * c)) + 1e-6 * radius;
+            const Eigen::Vector3d x = Linv * (vertex + outwards * ext * u - t0);
+            lo = lo.cwiseMin(x - dr), hi = hi.cwiseMax(x + dr);
+          }
+        };
+        add_end(p, direction(f, i, i - 1), -1.0);
+        add_end(q, direction(f, i, i + 1), 1.0);
         bool inside = true;
         for (int k = 0; k < 3; ++k) {
-          const double lo = std::ceil(std::min(a[k], c[k]) - reach[k]);
-          const double hi = std::floor(std::max(a[k], c[k]) + reach[k]);
-          s.lo[k] = int(std::max(0.0, lo));
-          s.hi[k] = int(std::min(double(space.dims[k] - 1), hi));
+          s.lo[k] = int(std::max(0.0, std::ceil(lo[k])));
+          s.hi[k] = int(std::min(double(space.dims[k] - 1), std::floor(hi[k])));
           inside = inside && s.lo[k] <= s.hi[k];
         }
         if (!inside) continue;
         s.id = std::uint32_t(segs.size());
-        s.tendon = b.is_tendon(f, i) && b.is_tendon(f, i + 1);
+        s.tendon = tendon_segment(f, i);
         segs.push_back(s);
       }
   }

@@ -91,6 +91,33 @@ TEST(Voxelize, DirectionIsTheUnitTangentOfTheNearestSegment) {
   EXPECT_GT(checked, 1000);
 }
 
+TEST(Voxelize, BentFibersGetTheDistanceToTheNearestSegmentEverywhere) {
+  // Gentle and sharp bends, a reversal and a repeated vertex: every voxel's weight comes from
+  // its distance to the whole polyline.
+  const std::vector<Eigen::Vector3d> pts = {{4, 4, 4},    {12, 6, 5},  {20, 7, 5},   {26, 14, 9},
+                                            {26, 14, 9},  {20, 22, 12}, {24, 30, 12}, {30, 30, 20},
+                                            {22, 31, 21}};
+  VoxelizeSettings st;
+  st.sigma_voxels = 1.5;
+  const MuscleVolume mv = voxelize_fibers({polyline(pts)}, cube(36), st);
+  std::uint64_t inside = 0;
+  for (int k = 0; k < 36; ++k)
+    for (int j = 0; j < 36; ++j)
+      for (int i = 0; i < 36; ++i) {
+        const Eigen::Vector3d p(i, j, k);
+        double d = 1e9;
+        for (std::size_t s = 0; s + 1 < pts.size(); ++s)
+          if (pts[s] != pts[s + 1]) d = std::min(d, segment_distance(p, pts[s], pts[s + 1]));
+        if (d < 3.5 - 1e-4) {
+          ++inside;
+          ASSERT_NEAR(mv.muscle(i, j, k), std::exp(-d * d / (2 * 1.5 * 1.5)), 1e-5) << i << " " << j << " " << k;
+        } else if (d > 3.5 + 1e-4) {
+          ASSERT_EQ(mv.muscle(i, j, k), 0.0f) << i << " " << j << " " << k;
+        }
+      }
+  EXPECT_NEAR(double(mv.active_voxels()), double(inside), 0.002 * inside);
+}
+
 TEST(Voxelize, TendonMaskOnlyAlongTendonSegments) {
   // Vertices 0..2 muscle, 2..4 tendon: segments 2-3 and 3-4 are tendon.
   const std::vector<Eigen::Vector3d> pts = {{4, 16, 16}, {10, 16, 16}, {16, 16, 16}, {22, 16, 16}, {28, 16, 16}};
@@ -104,6 +131,15 @@ TEST(Voxelize, TendonMaskOnlyAlongTendonSegments) {
     if (segment_distance(p, pts[0], pts[2]) > segment_distance(p, pts[2], pts[4]))
       EXPECT_FLOAT_EQ(*it, mv.muscle(c.x(), c.y(), c.z()));  // same weight where tendon is nearest
   }
+  // Across the junction too, the tendon weight is that of the distance to the tendon part.
+  const double s = 7.0 / 5.0;
+  for (int k = 10; k < 23; ++k)
+    for (int j = 10; j < 23; ++j)
+      for (int i = 8; i < 24; ++i) {
+        const double d = segment_distance(Eigen::Vector3d(i, j, k), pts[2], pts[4]);
+        if (d < 3.5 - 1e-4) ASSERT_NEAR(mv.tendon(i, j, k), std::exp(-d * d / (2 * s * s)), 1e-5);
+        else if (d > 3.5 + 1e-4) ASSERT_EQ(mv.tendon(i, j, k), 0.0f);
+      }
   EXPECT_EQ(mv.tendon(6, 16, 16), 0.0f);
   EXPECT_FLOAT_EQ(mv.tendon(24, 16, 16), 1.0f);
   EXPECT_FLOAT_EQ(mv.muscle(6, 16, 16), 1.0f);  // muscle covers the whole fiber
