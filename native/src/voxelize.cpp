@@ -108,67 +108,104 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
     return r;
   };
 
-  std::vector<Segment> segs;
+  // The thread count applies to every parallel step.
+  std::unique_ptr<tbb::task_arena> arena;
+  if (st.threads > 0) arena = std::make_unique<tbb::task_arena>(st.threads);
+  auto parallel = [&](auto&& fn) {
+    if (arena) arena->execute(fn);
+    else fn();
+  };
+
+  struct FiberRef {
+    const FiberBundle* bundle;
+    int fiber;
+    std::size_t first_slot;
+  };
+  std::vector<FiberRef> fibers;
+  std::size_t slots = 0;
   for (const auto& b : bundles) {
     if (b.points.size() != std::size_t(b.fiber_count) * b.stations || b.tendon.size() != b.points.size())
       throw Error("voxelize: fiber bundle '" + b.name + "' has arrays that disagree with its counts");
-    auto tendon_segment = [&](int f, int j) { return b.is_tendon(f, j) && b.is_tendon(f, j + 1); };
-    // Unit direction of the neighbour j of segment i along fiber f; zero (a free end) when it
-    // has no length, does not exist, or is on the other side of a muscle-tendon junction
-    // (the tendon grid ends there).
-    auto direction = [&](int f, int i, int j) -> Eigen::Vector3d {
-      if (j < 0 || j + 1 >= b.stations || tendon_segment(f, i) != tendon_segment(f, j))
-        return Eigen::Vector3d::Zero();
+    for (const auto& p : b.points)
+      if (!p.allFinite()) throw Error("voxelize: fiber bundle '" + b.name + "' has a point that is not finite");
+    for (int f = 0; f < b.fiber_count && b.stations > 1; ++f) {
+      fibers.push_back({&b, f, slots});
+      slots += std::size_t(b.stations - 1);
+    }
+  }
+  if (slots >= std::numeric_limits<std::uint32_t>::max()) throw Error("voxelize: too many fiber segments");
+
+  // Segments in fiber order, one slot each; slots of empty or outside segments are dropped
+  // afterwards, so ids do not depend on the thread count.
+  std::vector<Segment> segs(slots);
+  std::vector<std::uint8_t> keep(slots, 0);
+  auto build_fiber = [&](const FiberRef& fr) {
+    const FiberBundle& b = *fr.bundle;
+    const int f = fr.fiber;
+    auto tendon_segment = [&](int j) { return b.is_tendon(f, j) && b.is_tendon(f, j + 1); };
+    // Unit direction of the neighbour j of segment i; zero (a free end) when it has no length,
+    // does not exist, or is on the other side of a muscle-tendon junction (the tendon grid
+    // ends there).
+    auto direction = [&](int i, int j) -> Eigen::Vector3d {
+      if (j < 0 || j + 1 >= b.stations || tendon_segment(i) != tendon_segment(j)) return Eigen::Vector3d::Zero();
       const Eigen::Vector3d d = b.point(f, j + 1) - b.point(f, j);
       const double n = d.norm();
-      return n > 0 && std::isfinite(n) ? Eigen::Vector3d(d / n) : Eigen::Vector3d::Zero();
+      return n > 0 ? Eigen::Vector3d(d / n) : Eigen::Vector3d::Zero();
     };
-    for (int f = 0; f < b.fiber_count; ++f)
-      for (int i = 0; i + 1 < b.stations; ++i) {
-        const Eigen::Vector3d& p = b.point(f, i);
-        const Eigen::Vector3d& q = b.point(f, i + 1);
-        if (!p.allFinite() || !q.allFinite())
-          throw Error("voxelize: fiber bundle '" + b.name + "' has a point that is not finite");
-        Segment s;
-        s.p0 = p;
-        s.d = q - p;
-        const double l2 = s.d.squaredNorm();
-        if (l2 == 0.0) continue;  // coincident stations: no direction to record
-        s.inv_len2 = 1.0 / l2;
-        const Eigen::Vector3d u = s.d / std::sqrt(l2);
-        s.unit = openvdb::Vec3s(float(u.x()), float(u.y()), float(u.z()));
-        // The voxels this segment can be nearest to: within the radius of it, and no further
-        // past a joint than R sin(bend), because beyond that the neighbour is at least as near
-        // (a voxel off the outer side of a bend is nearest the shared vertex, which both
-        // segments reach). Free ends and sharp bends keep the full ball. The box is that of
-        // the two end shapes: a disk across the extended end, or the ball at the vertex.
-        const Eigen::Vector3d dr = disk_reach(u);
-        Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
-        auto add_end = [&](const Eigen::Vector3d& vertex, const Eigen::Vector3d& neighbour, double outwards) {
-          const double c = neighbour.dot(u);
-          if (neighbour.isZero() || c <= 0.0) {
-            const Eigen::Vector3d x = Linv * (vertex - t0);
-            lo = lo.cwiseMin(x - reach), hi = hi.cwiseMax(x + reach);
-          } else {
-            const double ext = radius * std::sqrt(std::max(0.0, 1.0 - c * c)) + 1e-6 * radius;
-            const Eigen::Vector3d x = Linv * (vertex + outwards * ext * u - t0);
-            lo = lo.cwiseMin(x - dr), hi = hi.cwiseMax(x + dr);
-          }
-        };
-        add_end(p, direction(f, i, i - 1), -1.0);
-        add_end(q, direction(f, i, i + 1), 1.0);
-        bool inside = true;
-        for (int k = 0; k < 3; ++k) {
-          s.lo[k] = int(std::max(0.0, std::ceil(lo[k])));
-          s.hi[k] = int(std::min(double(space.dims[k] - 1), std::floor(hi[k])));
-          inside = inside && s.lo[k] <= s.hi[k];
+    for (int i = 0; i + 1 < b.stations; ++i) {
+      const Eigen::Vector3d& p = b.point(f, i);
+      const Eigen::Vector3d& q = b.point(f, i + 1);
+      Segment& s = segs[fr.first_slot + i];
+      s.p0 = p;
+      s.d = q - p;
+      const double l2 = s.d.squaredNorm();
+      if (l2 == 0.0) continue;  // coincident stations: no direction to record
+      s.inv_len2 = 1.0 / l2;
+      const Eigen::Vector3d u = s.d / std::sqrt(l2);
+      s.unit = openvdb::Vec3s(float(u.x()), float(u.y()), float(u.z()));
+      // The voxels this segment can be nearest to: within the radius of it, and no further
+      // past a joint than R sin(bend), because beyond that the neighbour is at least as near
+      // (a voxel off the outer side of a bend is nearest the shared vertex, which both
+      // segments reach). Free ends and sharp bends keep the full ball. The box is that of
+      // the two end shapes: a disk across the extended end, or the ball at the vertex.
+      const Eigen::Vector3d dr = disk_reach(u);
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
+      auto add_end = [&](const Eigen::Vector3d& vertex, const Eigen::Vector3d& neighbour, double outwards) {
+        const double c = neighbour.dot(u);
+        if (neighbour.isZero() || c <= 0.0) {
+          const Eigen::Vector3d x = Linv * (vertex - t0);
+          lo = lo.cwiseMin(x - reach), hi = hi.cwiseMax(x + reach);
+        } else {
+          const double ext = radius * std::sqrt(std::max(0.0, 1.0 - c * c)) + 1e-6 * radius;
+          const Eigen::Vector3d x = Linv * (vertex + outwards * ext * u - t0);
+          lo = lo.cwiseMin(x - dr), hi = hi.cwiseMax(x + dr);
         }
-        if (!inside) continue;
-        s.id = std::uint32_t(segs.size());
-        s.tendon = tendon_segment(f, i);
-        segs.push_back(s);
+      };
+      add_end(p, direction(i, i - 1), -1.0);
+      add_end(q, direction(i, i + 1), 1.0);
+      bool inside = true;
+      for (int k = 0; k < 3; ++k) {
+        s.lo[k] = int(std::max(0.0, std::ceil(lo[k])));
+        s.hi[k] = int(std::min(double(space.dims[k] - 1), std::floor(hi[k])));
+        inside = inside && s.lo[k] <= s.hi[k];
       }
-  }
+      s.tendon = tendon_segment(i);
+      keep[fr.first_slot + i] = inside;
+    }
+  };
+  parallel([&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, fibers.size()), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t n = r.begin(); n != r.end(); ++n) build_fiber(fibers[n]);
+    });
+  });
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < slots; ++k)
+    if (keep[k]) {
+      segs[kept] = segs[k];
+      segs[kept].id = std::uint32_t(kept);
+      ++kept;
+    }
+  segs.resize(kept);
 
   // Counting sort of (brick, segment) pairs.
   std::array<std::int64_t, 3> nb;
@@ -284,17 +321,11 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
           if (t) bo.tendon.push_back(std::move(t));
         }
   };
-  auto run = [&] {
+  parallel([&] {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busy.size(), 1), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t n = r.begin(); n != r.end(); ++n) fill_brick(n);
     });
-  };
-  if (st.threads > 0) {
-    tbb::task_arena arena(st.threads);
-    arena.execute(run);
-  } else {
-    run();
-  }
+  });
 
   auto g = std::make_shared<MuscleVolume::Grids>();
   g->muscle = openvdb::FloatGrid::create(0.0f);
