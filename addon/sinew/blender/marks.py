@@ -87,7 +87,9 @@ class SINEW_OT_mark_points(bpy.types.Operator):
 
     bl_idname = "sinew.mark_points"
     bl_label = "Mark points"
-    bl_options = {"REGISTER", "UNDO"}
+    # No "UNDO": each click pushes its own undo step; a step pushed when the operator ends
+    # would repeat the last click's state, so the first Ctrl+Z afterwards would do nothing.
+    bl_options = {"REGISTER"}
 
     @classmethod
     def poll(cls, context):
@@ -95,8 +97,10 @@ class SINEW_OT_mark_points(bpy.types.Operator):
 
     def invoke(self, context, event):
         regions.ensure_default_regions(context.scene)
-        self.ct = find_ct(context)
+        # By name: an undo step (Ctrl+Z while marking) replaces every ID and its Python object.
+        self.ct_name = find_ct(context).name
         self.added = 0
+        _running.add(self)
         context.window_manager.modal_handler_add(self)
         self._status(context)
         context.area.tag_redraw()
@@ -136,13 +140,17 @@ class SINEW_OT_mark_points(bpy.types.Operator):
             if not (0 <= x < region.width and 0 <= y < region.height):
                 return {"PASS_THROUGH"}
             try:
-                rays = view_rays(region, rv3d, self.ct, x, y, s.brush_radius_px)
+                ct = bpy.data.objects.get(self.ct_name) or find_ct(context)
+                if ct is None:
+                    self.report({"WARNING"}, "Sinew: the CT volume is gone")
+                    return {"RUNNING_MODAL"}
+                rays = view_rays(region, rv3d, ct, x, y, s.brush_radius_px)
                 # The session's pixel convention: y down from the top-left corner.
                 active = regions.active_region(context.scene)
                 if active is None:
                     self.report({"WARNING"}, "Sinew: add a region first")
                     return {"RUNNING_MODAL"}
-                add_mark(context, self.ct, active.region_id, (x + 0.5, region.height - y - 0.5), rays=rays)
+                add_mark(context, ct, active.region_id, (x + 0.5, region.height - y - 0.5), rays=rays)
             except Exception as e:  # a mark that sees nothing must not end the operator
                 self.report({"WARNING"}, f"Sinew: mark not added: {e}")
                 return {"RUNNING_MODAL"}
@@ -154,6 +162,7 @@ class SINEW_OT_mark_points(bpy.types.Operator):
         return {"PASS_THROUGH"}
 
     def _finish(self, context):
+        _running.discard(self)
         context.workspace.status_text_set(None)
         context.area.tag_redraw()
         self.report({"INFO"}, f"Sinew: {self.added} marks added, {len(context.scene.sinew.marks)} in all")
@@ -221,6 +230,11 @@ class SINEW_OT_clear_marks(bpy.types.Operator):
 
 
 _draw_handle = None
+_running = set()  # the running mark_points operators (Blender 3.4's Window has no modal_operators)
+
+
+def is_marking():
+    return bool(_running)
 
 
 def draw_marks():
@@ -229,9 +243,7 @@ def draw_marks():
     s = getattr(scene, "sinew", None)
     if s is None or not len(s.marks):
         return
-    running = any(op.bl_idname == "SINEW_OT_mark_points" for w in context.window_manager.windows
-                  for op in w.modal_operators)
-    if not (s.show_marks or running):
+    if not (s.show_marks or is_marking()):
         return
     shader = gpu.shader.from_builtin("3D_UNIFORM_COLOR")
     gpu.state.point_size_set(9.0)

@@ -1,0 +1,273 @@
+"""The real UI of the Classify panel: import the demo CT, click muscle, bone, fat, air and
+skin through the modal "Mark points" operator (simulated mouse and keys), classify, and
+check the label volume at the clicked points; Backspace and Ctrl+Z on marks.
+
+The view is the front view of the leg (looking along +y, posterior). Each tissue is
+clicked under a transfer function that makes it the first thing its ray sees: ct_bone for
+the tibia's front, ct_muscle for the anterior compartment, a fat-only ramp for the fat
+under the skin, an air-only ramp beside the leg, ct_skin for the skin.
+"""
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+import uitest  # noqa: E402
+from bpy_extras import view3d_utils  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+import sinew  # noqa: E402
+from sinew.blender import materials  # noqa: E402
+
+sinew.register()
+
+# Points of the demo CT in voxel indices (i, j, k) = (x, y, z), 1 mm voxels; the tibia's
+# front is at j ~ 62 at k = 250 (its cortex thickest medially, i ~ 46), the anterior compartment's muscle behind 18 mm of fat.
+MUSCLE = [(96, 92, 250), (90, 90, 200)]
+BONE = [(46, 63, 250), (56, 70, 200)]
+FAT = [(96, 66, 250)]
+AIR = [(10, 60, 250), (130, 60, 300)]
+SKIN = [(96, 58, 250)]
+# Fat (about -100 HU) shown, everything else clear; air (-1000 HU) faint blue, tissue clear.
+FAT_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
+          "stops": [[0.0, 0, 0, 0, 0], [0.30, 1, 0.9, 0.4, 0], [0.35, 1, 0.9, 0.4, 0.3],
+                    [0.39, 1, 0.9, 0.4, 0.3], [0.41, 1, 0.9, 0.4, 0]]}
+AIR_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
+          "stops": [[0.0, 0.2, 0.4, 1, 0.05], [0.05, 0.2, 0.4, 1, 0.05], [0.1, 0, 0, 0, 0]]}
+KEYS = ["ONE", "TWO", "THREE", "FOUR", "FIVE", "SIX", "SEVEN", "EIGHT", "NINE"]
+
+state = {}
+
+
+def ct_object():
+    # Looked up by name each time: an undo step replaces every ID (and Python's references).
+    return bpy.data.objects[state["ct_name"]]
+
+
+def index_to_blender(ct, ijk):
+    mm = np.asarray(state["volume"].index_to_world) @ np.array([*ijk, 1.0])
+    return ct.matrix_world @ Vector(mm[:3])
+
+
+def pixel_of(ijk):
+    """Region pixel (x from the left, y from the bottom) where the 3D view shows voxel ijk."""
+    window, area, region = uitest.view3d()
+    co = view3d_utils.location_3d_to_region_2d(region, area.spaces.active.region_3d,
+                                               index_to_blender(ct_object(), ijk))
+    assert co is not None and 0 <= co.x < region.width and 0 <= co.y < region.height, (ijk, co)
+    return int(round(co.x)), int(round(co.y))
+
+
+def click(ijk):
+    window, area, region = uitest.view3d()
+    x, y = pixel_of(ijk)
+    wx, wy = region.x + x, region.y + y
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=wx, y=wy)
+    yield 0.1
+    window.event_simulate(type="LEFTMOUSE", value="PRESS", x=wx, y=wy)
+    window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=wx, y=wy)
+    yield 0.3
+
+
+def press(key_type, ctrl=False):
+    window, area, region = uitest.view3d()
+    yield from uitest.key(window, region, key_type, ctrl=ctrl)
+
+
+def start_marking():
+    window, area, region = uitest.view3d()
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        assert bpy.ops.sinew.mark_points("INVOKE_DEFAULT") == {"RUNNING_MODAL"}
+    yield 0.3
+
+
+def marking_running():
+    from sinew.blender import marks
+
+    return marks.is_marking()
+
+
+def region_index(name):
+    return next(i for i, r in enumerate(bpy.context.scene.sinew.regions) if r.name == name)
+
+
+def mark_region(name, points, tf=None, preset=None):
+    """Sets the transfer function, then marks `points` for region `name` in one modal run
+    (the region picked with its number key) and ends it with Esc."""
+    ct = ct_object()
+    if preset:
+        ct.sinew_ct.preset = preset
+    elif tf:
+        materials.set_transfer_function(ct.active_material, tf)
+    yield from start_marking()
+    yield from press(KEYS[region_index(name)])
+    assert bpy.context.scene.sinew.active_region_index == region_index(name)
+    for p in points:
+        n = len(bpy.context.scene.sinew.marks)
+        yield from click(p)
+        assert len(bpy.context.scene.sinew.marks) == n + 1, f"the click at {p} added no {name} mark"
+        assert bpy.context.scene.sinew.marks[-1].region_id == bpy.context.scene.sinew.regions[name].region_id
+    yield from press("ESC")
+    assert not marking_running()
+
+
+def label_reader(labels, region_ids):
+    """label_at(ijk): the region id the label object holds at CT voxel ijk, read back from its
+    VDB file (one id grid 'label', or one 0/1 grid 'region_<id>' per region)."""
+    path = bpy.path.abspath(labels.data.filepath)
+    names = {g.name for g in labels.data.grids}
+    if "label" in names:
+        grids = [(None, sinew.read_vdb(path, "label"))]
+    else:
+        grids = []
+        for i in region_ids:
+            try:
+                grids.append((i, sinew.read_vdb(path, f"region_{i}")))
+            except sinew.FileError:  # a region no voxel joined has an empty grid
+                pass
+    assert grids, names
+    ct = ct_object()
+
+    def label_at(ijk):
+        # Blender world -> CT world (mm) through the label object -> the grid's index.
+        mm = labels.matrix_world.inverted() @ index_to_blender(ct, ijk)
+        found = []
+        for region_id, g in grids:
+            i, j, k = np.rint(np.linalg.inv(np.asarray(g.index_to_world)) @ np.array([*mm, 1.0]))[:3].astype(int)
+            inside = all(0 <= a < n for a, n in zip((k, j, i), g.values.shape))
+            v = int(round(float(g.values[k, j, i]))) if inside else 0
+            if region_id is None:
+                return v
+            if v:
+                found.append(region_id)
+        return found[0] if len(found) == 1 else (found or 0)
+
+    return label_at
+
+
+def setup():
+    """The demo scene once: the demo CT in rendered shading, seen from the front."""
+    if state:
+        return
+    window, area, region = uitest.view3d()
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        assert bpy.ops.sinew.import_ct(filepath=uitest.DEMO_CT, preset="ct_muscle") == {"FINISHED"}
+        ct = bpy.context.active_object
+        scene = bpy.context.scene
+        scene.render.engine = "CYCLES"
+        scene.cycles.preview_samples = 2
+        scene.cycles.use_preview_denoising = False
+        space = area.spaces.active
+        space.shading.type = "RENDERED"
+        space.show_region_ui = True
+        bpy.ops.view3d.view_axis(type="FRONT")
+        bpy.ops.view3d.view_selected()
+    state["ct_name"] = ct.name
+    state["volume"] = sinew.read_volume(uitest.DEMO_CT)
+    hu = state["volume"].values  # (z, y, x)
+    for ijk, lo, hi in [(p, 0, 120) for p in MUSCLE] + [(p, 600, 3000) for p in BONE] + \
+                       [(p, -150, -50) for p in FAT] + [(p, -1100, -800) for p in AIR]:
+        assert lo <= hu[ijk[2], ijk[1], ijk[0]] <= hi, (ijk, hu[ijk[2], ijk[1], ijk[0]])
+
+
+def test_click_tissues_classify_and_check_labels():
+    setup()
+    yield 1.5  # the smooth view to the framed leg
+    yield from uitest.open_sidebar_tab(uitest.view3d()[1], "Sinew")
+    scene = bpy.context.scene
+    scene.sinew.marks.clear()
+    yield from mark_region("muscle", MUSCLE, preset="ct_muscle")
+    yield from mark_region("bone", BONE, preset="ct_bone")
+    yield from mark_region("fat", FAT, tf=FAT_TF)
+    yield from mark_region("air", AIR, tf=AIR_TF)
+    yield from mark_region("skin", SKIN, preset="ct_skin")
+    marks = scene.sinew.marks
+    assert len(marks) == len(MUSCLE) + len(BONE) + len(FAT) + len(AIR) + len(SKIN)
+    # Each mark carries its brush of rays and the transfer function it was made under.
+    radius = scene.sinew.brush_radius_px
+    n_rays = sum(1 for dy in range(-3, 4) for dx in range(-3, 4) if dx * dx + dy * dy <= radius * radius)
+    assert all(len(json.loads(m.rays_json)) == n_rays for m in marks)
+    assert json.loads(marks[len(MUSCLE)].transfer_function_json)["stops"][1][4] == 0  # ct_bone's clear stop
+    # A bone mark is drawn on the tibia's front surface (its first visible voxel).
+    ct = ct_object()
+    anchor_mm = ct.matrix_world.inverted() @ marks[len(MUSCLE)].anchor
+    i, j, k = BONE[0]
+    assert 198 + 55 <= anchor_mm.y <= 198 + j and abs(anchor_mm.x - (121 + i)) < 1.5 \
+        and abs(anchor_mm.z - (150 + k)) < 1.5, (tuple(anchor_mm), BONE[0])
+
+    ct.sinew_ct.preset = "ct_skin_muscle_bone"
+    scene.sinew.fill_unseeded = True
+    window, area, region = uitest.view3d()
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        assert bpy.ops.sinew.classify() == {"FINISHED"}
+    report = json.loads(scene.sinew.last_report)
+    print("ui classify report:", {k: v["voxels"] for k, v in report["regions"].items()},
+          report["timings_s"])
+    labels = next(o for o in scene.objects if o.get("sinew_labels"))
+    ids = {r.name: r.region_id for r in scene.sinew.regions}
+    label_at = label_reader(labels, ids.values())
+
+    for name, points in (("muscle", MUSCLE), ("bone", BONE), ("fat", FAT), ("air", AIR)):
+        for p in points:
+            assert label_at(p) == ids[name], f"{name} point {p} labelled {label_at(p)}"
+    assert report["regions"]["muscle"]["voxels"] > 100000 and report["regions"]["bone"]["voxels"] > 20000
+    yield 10.0  # Cycles draws the CT with the labels
+    path = uitest.screenshot("ui_classify.png")
+    assert os.path.getsize(path) > 10000
+
+
+def test_backspace_removes_the_last_mark():
+    setup()
+    marks = bpy.context.scene.sinew.marks
+    ct_object().sinew_ct.preset = "ct_muscle"
+    yield from start_marking()
+    yield from press(KEYS[region_index("muscle")])
+    n = len(marks)
+    yield from click(MUSCLE[0])
+    yield from click(MUSCLE[1])
+    assert len(marks) == n + 2
+    yield from press("BACK_SPACE")
+    assert len(marks) == n + 1
+    assert marking_running()  # Backspace does not end the operator
+    yield from press("ESC")
+    assert not marking_running() and len(marks) == n + 1
+
+
+def test_ctrl_z_undoes_a_mark():
+    setup()
+    ct_object().sinew_ct.preset = "ct_muscle"
+    yield 0.5
+    n = len(bpy.context.scene.sinew.marks)
+    # After the operator ended: Ctrl+Z takes back the last click.
+    yield from start_marking()
+    yield from press(KEYS[region_index("muscle")])
+    yield from click(MUSCLE[0])
+    yield from click(MUSCLE[1])
+    yield from press("ESC")
+    assert len(bpy.context.scene.sinew.marks) == n + 2
+    yield from press("Z", ctrl=True)
+    yield 0.5
+    assert len(bpy.context.scene.sinew.marks) == n + 1, len(bpy.context.scene.sinew.marks)
+    yield from press("Z", ctrl=True)
+    yield 0.5
+    assert len(bpy.context.scene.sinew.marks) == n
+    # While marking: Ctrl+Z takes back a click and the operator goes on marking.
+    yield from start_marking()
+    yield from click(MUSCLE[0])
+    yield from click(MUSCLE[1])
+    assert len(bpy.context.scene.sinew.marks) == n + 2
+    yield from press("Z", ctrl=True)
+    yield 0.5
+    assert len(bpy.context.scene.sinew.marks) == n + 1, len(bpy.context.scene.sinew.marks)
+    assert marking_running()
+    yield from click(MUSCLE[1])
+    assert len(bpy.context.scene.sinew.marks) == n + 2
+    yield from press("ESC")
+    assert not marking_running()
+
+
+uitest.run(globals())
