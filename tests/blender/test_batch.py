@@ -43,3 +43,35 @@ def test_batch_with_a_bad_session_exits_nonzero_with_the_field(tmp_path):
     r = run_batch(session)
     assert r.returncode == 2
     assert "transfer_function.window" in r.stderr
+
+
+def test_batch_renders_labels_and_muscles(small_ct, tmp_path):
+    # Phantom (see conftest): axis at (120, 215) mm, bone r < 4, muscle 4..10, fat 10..13.
+    bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
+    muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
+                                                   [0.43, 1, 0, 0, 0.5], [0.44, 1, 0, 0, 0]]}
+    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]
+    session = tmp_path / "s.json"
+    session.write_text(json.dumps({
+        "sinew_session": 1, "volume": {"path": small_ct}, "transfer_function": "ct_muscle",
+        "regions": [{"id": 1, "name": "muscle"}, {"id": 2, "name": "bone"}],
+        "marks": [{"region": 2, "ray": {"origin": [120, 150, 330], "direction": [0, 1, 0]}, "transfer_function": bone_tf},
+                  {"region": 1, "ray": {"origin": [127, 150, 330], "direction": [0, 1, 0]}, "transfer_function": muscle_tf}],
+        "classification": {"fill_unseeded": True},
+        "muscles": [{"name": "m", "plane": {"origin": [127, 215, 330], "u": [0, 0, 1], "v": [1, 0, 0]},
+                     "strokes": [side(125.5), side(128.5)], "fiber_count": 30, "stations": 24}],
+        "output": {"dir": "out", "render": {"size": [40, 60], "samples": 2}}}))
+    r = run_batch(session)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr
+    out = tmp_path / "out"
+    report = json.loads((out / "report.json").read_text())
+    assert report["classification"]["regions"]["bone"]["voxels"] > 0
+    assert os.path.exists(out / "labels.vdb") and os.path.exists(out / "muscles.vdb")
+    for name in ("render_labels.png", "render_muscles.png"):
+        img = bpy.data.images.load(str(out / name))
+        px = np.array(img.pixels[:]).reshape(60, 40, 4)[..., :3]
+        assert px.max() > 0.3, name  # something is drawn
+    # The muscle render shows red fibers: some pixel is clearly red-dominant.
+    img = bpy.data.images.load(str(out / "render_muscles.png"))
+    px = np.array(img.pixels[:]).reshape(60, 40, 4)[..., :3]
+    assert ((px[..., 0] > px[..., 1] + 0.15) & (px[..., 0] > px[..., 2] + 0.15)).any()

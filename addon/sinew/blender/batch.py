@@ -8,7 +8,8 @@ import bpy
 
 from .. import io
 from ..session import load_session, output_dir, run_session
-from . import classify_ops, ct_object, label_object, render
+from ..transfer import resolve_spec
+from . import classify_ops, ct_object, label_object, materials, muscle_object, render
 
 
 def run(session_path, log=print):
@@ -25,10 +26,8 @@ def run(session_path, log=print):
     settings = session.get("output", {}).get("render", {})
     size = settings.get("size", [800, 800])
     render.setup_cycles(scene, size, settings.get("samples", 32))
-    if "camera" in settings:
-        render.camera_from_spec(scene, settings["camera"])
-    else:
-        render.frame_camera(scene, obj, size)
+    camera = (render.camera_from_spec(scene, settings["camera"]) if "camera" in settings
+              else render.frame_camera(scene, obj, size))
 
     def render_png(name, key):
         t = time.perf_counter()
@@ -45,6 +44,20 @@ def run(session_path, log=print):
         render_png("render_labels.png", "labels")
         obj.hide_render = False
         label_obj.data.filepath = bpy.path.relpath(label_obj.data.filepath)
+        label_obj.hide_render = True
+    if "muscles_vdb" in report["outputs"]:
+        upsample = session.get("muscle_volume", {}).get("upsample", 1)
+        muscles = muscle_object.add_muscle_object(bpy.context, report["outputs"]["muscles_vdb"],
+                                                  min(volume.spacing) / upsample)
+        # Bone from the CT for context around the muscles, seen from behind unless the
+        # session names a camera (the calf muscles are posterior).
+        materials.set_transfer_function(obj.active_material, resolve_spec("ct_bone"))
+        if "camera" not in settings:
+            scene.camera = render.frame_camera(scene, obj, size, side=+1)
+        render_png("render_muscles.png", "muscles")
+        scene.camera = camera
+        materials.set_transfer_function(obj.active_material, tf_spec)
+        muscles.data.filepath = bpy.path.relpath(muscles.data.filepath)
     obj.data.filepath = bpy.path.relpath(obj.data.filepath)
     bpy.ops.wm.save_mainfile()
     report["outputs"]["blend"] = blend

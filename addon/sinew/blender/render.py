@@ -39,14 +39,15 @@ def camera_from_spec(scene, spec):
     return cam
 
 
-def frame_camera(scene, obj, size):
-    """An orthographic anterior view (from -y, z up) that fits the object."""
+def frame_camera(scene, obj, size, side=-1):
+    """An orthographic view along y (side -1: from -y, anterior in LPS; +1 from +y), z up,
+    that fits the object."""
     lo, hi = world_bounds(obj)
     centre = (lo + hi) / 2
     extent = hi - lo
     aspect = size[0] / size[1]
     ortho = 1.08 * max(extent.z, extent.x / aspect) if aspect <= 1 else 1.08 * max(extent.x, extent.z * aspect)
-    spec = {"type": "ORTHO", "origin": list((centre - Vector((0, 2 * extent.length, 0))) / MM_TO_M),
+    spec = {"type": "ORTHO", "origin": list((centre + Vector((0, side * 2 * extent.length, 0))) / MM_TO_M),
             "look_at": list(centre / MM_TO_M), "up": [0, 0, 1], "ortho_scale": ortho / MM_TO_M}
     return camera_from_spec(scene, spec)
 
