@@ -10,6 +10,7 @@ takes about two minutes here, so this is not part of the default test run:
 import os
 import resource
 import sys
+import json
 import time
 
 import numpy as np
@@ -36,7 +37,7 @@ def hu_seeds(hu, count=4000, seed=5):
     return voxels, regions
 
 
-def main():
+def main(out_path=None):
     volume = sinew.read_volume(DATA)
     hu = np.asarray(volume.values)
     voxels, regions = hu_seeds(hu)
@@ -63,11 +64,21 @@ def main():
     print(f"random_walker (cg_j):      {t_theirs:8.2f} s   peak RSS growth {rss2 - rss1:8.0f} MB")
     print(f"speed ratio:               {t_theirs / t_ours:8.1f} x")
     print(f"voxel agreement:           {agree:8.3f}")
+    dice = {}
     for r, name in zip(range(1, 5), ("air", "fat", "muscle", "bone")):
         a, b = ours == r, theirs == r
-        d = 2 * np.logical_and(a, b).sum() / max(a.sum() + b.sum(), 1)
+        d = dice[name] = float(2 * np.logical_and(a, b).sum() / max(a.sum() + b.sum(), 1))
         print(f"  Dice {name:<7} SRM vs random_walker {d:.3f}  (voxels {a.sum():8d} / {b.sum():8d})")
+    if out_path:
+        with open(out_path, "w") as f:
+            json.dump({"data": DATA, "seconds_srm": t_ours, "seconds_random_walker": t_theirs,
+                       "speed_ratio": t_theirs / t_ours, "agreement": agree, "dice": dice,
+                       "rss_growth_mb": {"srm": rss1 - rss0, "random_walker": rss2 - rss1}}, f, indent=2)
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    parser = argparse.ArgumentParser(description="seeded SRM against skimage random_walker")
+    parser.add_argument("--out", help="JSON file for the figures")
+    main(parser.parse_args().out)
