@@ -1,46 +1,20 @@
+#include "sample_bytes.h"
 #include "test_util.h"
 
 #include <sinew/error.h>
 #include <sinew/io.h>
-#include <zlib.h>
 
-#include <cstring>
 #include <filesystem>
 
 using namespace sinew;
 using sinew::test::scratch_dir;
 using sinew::test::shared_data;
+using sinew::test::encode;
 using sinew::test::write_bytes;
 
 namespace {
 
-// Sample values 0..n-1 shifted by an offset, encoded as type T in the given byte order.
-template <typename T>
-std::string encode(std::size_t n, double offset, bool big) {
-  std::string out(n * sizeof(T), '\0');
-  for (std::size_t i = 0; i < n; ++i) {
-    T v = static_cast<T>(offset + double(i));
-    unsigned char b[sizeof(T)];
-    std::memcpy(b, &v, sizeof(T));
-    if (big) std::reverse(b, b + sizeof(T));
-    std::memcpy(&out[i * sizeof(T)], b, sizeof(T));
-  }
-  return out;
-}
-
-std::string gzip(const std::string& data) {
-  z_stream zs{};
-  deflateInit2(&zs, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
-  std::string out(deflateBound(&zs, data.size()) + 32, '\0');
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
-  zs.avail_in = data.size();
-  zs.next_out = reinterpret_cast<Bytef*>(out.data());
-  zs.avail_out = out.size();
-  deflate(&zs, Z_FINISH);
-  out.resize(zs.total_out);
-  deflateEnd(&zs);
-  return out;
-}
+std::string gzip(const std::string& data) { return sinew::test::deflate_bytes(data, true); }
 
 std::string header(const std::string& type, const std::string& encoding, const std::string& endian,
                    const std::string& extra = "") {

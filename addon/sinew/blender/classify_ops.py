@@ -202,12 +202,4 @@ class SINEW_OT_load_session(bpy.types.Operator, ImportHelper):
 CLASSES = (SINEW_OT_classify, SINEW_OT_region_add, SINEW_OT_region_remove, SINEW_OT_save_session,
            SINEW_OT_load_session)
 
-
-def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -16,12 +16,17 @@ def find_ct(context):
         (o for o in context.scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct), None)
 
 
-class SINEW_PT_volume(bpy.types.Panel):
-    bl_idname = "SINEW_PT_volume"
-    bl_label = "CT Volume"
+class SidebarPanel:
+    """Panels of the 3D View sidebar tab "Sinew"."""
+
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Sinew"
+
+
+class SINEW_PT_volume(SidebarPanel, bpy.types.Panel):
+    bl_idname = "SINEW_PT_volume"
+    bl_label = "CT Volume"
 
     def draw(self, context):
         layout = self.layout
@@ -58,12 +63,9 @@ class SINEW_UL_regions(bpy.types.UIList):
         row.label(text=f"{n} marks")
 
 
-class SINEW_PT_classify(bpy.types.Panel):
+class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
     bl_idname = "SINEW_PT_classify"
     bl_label = "Classify"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Sinew"
 
     def draw(self, context):
         import json
@@ -101,13 +103,10 @@ class SINEW_PT_classify(bpy.types.Panel):
         row.operator("sinew.load_session", icon="IMPORT")
 
 
-class SINEW_PT_classify_parameters(bpy.types.Panel):
+class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
     bl_idname = "SINEW_PT_classify_parameters"
     bl_label = "Parameters"
     bl_parent_id = "SINEW_PT_classify"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Sinew"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
@@ -118,12 +117,4 @@ class SINEW_PT_classify_parameters(bpy.types.Panel):
 
 CLASSES = (SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters)
 
-
-def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)
