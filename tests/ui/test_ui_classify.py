@@ -76,8 +76,12 @@ def press(key_type, ctrl=False):
     yield from uitest.key(window, region, key_type, ctrl=ctrl)
 
 
-def start_marking():
+def start_marking(from_sidebar=False):
+    """Invokes Mark points over the viewport, or as the panel's button in the sidebar does
+    (the region in the context is then the sidebar, not the viewport)."""
     window, area, region = uitest.view3d()
+    if from_sidebar:
+        region = next(r for r in area.regions if r.type == "UI")
     with bpy.context.temp_override(window=window, area=area, region=region):
         assert bpy.ops.sinew.mark_points("INVOKE_DEFAULT") == {"RUNNING_MODAL"}
     yield 0.3
@@ -235,6 +239,31 @@ def test_backspace_removes_the_last_mark():
     assert marking_running()  # Backspace does not end the operator
     yield from press("ESC")
     assert not marking_running() and len(marks) == n + 1
+
+
+def test_marking_started_from_the_sidebar_button():
+    """The usual way in: the panel's button, whose context region is the sidebar. Clicks
+    in the viewport mark; clicks over the sidebar are the sidebar's."""
+    setup()
+    ct_object().sinew_ct.preset = "ct_muscle"
+    marks = bpy.context.scene.sinew.marks
+    n = len(marks)
+    yield from start_marking(from_sidebar=True)
+    yield from press(KEYS[region_index("muscle")])
+    yield from click(MUSCLE[0])
+    assert len(marks) == n + 1, "a click in the viewport added no mark"
+    window, area, region = uitest.view3d()
+    ui = next(r for r in area.regions if r.type == "UI")
+    x, y = ui.x + ui.width // 2, ui.y + 20  # low in the sidebar, over no button
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    yield 0.1
+    window.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    yield 0.3
+    assert len(marks) == n + 1, "a click over the sidebar added a mark"
+    assert marking_running()
+    yield from press("ESC")
+    assert not marking_running()
 
 
 def test_ctrl_z_undoes_a_mark():

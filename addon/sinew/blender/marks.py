@@ -82,6 +82,26 @@ def add_mark(context, ct_obj, region_id, pixel, rays=None, camera=None):
     return m
 
 
+def viewport_under_mouse(context, event):
+    """(area, region, region_3d) of the 3D viewport under the mouse (window pixels), or None
+    where the mouse is over something else (a sidebar or header overlapping the viewport
+    included). Not context.region: started from the panel's button, that is the sidebar."""
+    mx, my = event.mouse_x, event.mouse_y
+
+    def inside(r):
+        return r.width > 1 and r.height > 1 and r.x <= mx < r.x + r.width and r.y <= my < r.y + r.height
+
+    for area in context.window.screen.areas:
+        if area.type != "VIEW_3D" or not inside(area):
+            continue
+        if any(r.type != "WINDOW" and inside(r) for r in area.regions):
+            return None
+        for r in area.regions:  # quad view: four WINDOW regions
+            if r.type == "WINDOW" and inside(r) and r.data is not None:
+                return area, r, r.data
+    return None
+
+
 class SINEW_OT_mark_points(bpy.types.Operator):
     """Click labeled points on the CT: left click marks the active region, 1-9 pick a region, Backspace removes the last mark, Esc or right click ends"""
 
@@ -133,12 +153,11 @@ class SINEW_OT_mark_points(bpy.types.Operator):
             context.area.tag_redraw()
             return {"RUNNING_MODAL"}
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
-            region, rv3d = context.region, context.region_data
-            if region is None or region.type != "WINDOW" or rv3d is None:
+            view = viewport_under_mouse(context, event)
+            if view is None:  # the sidebar, a header, another editor: theirs
                 return {"PASS_THROUGH"}
-            x, y = event.mouse_region_x, event.mouse_region_y
-            if not (0 <= x < region.width and 0 <= y < region.height):
-                return {"PASS_THROUGH"}
+            area, region, rv3d = view
+            x, y = event.mouse_x - region.x, event.mouse_y - region.y
             try:
                 ct = bpy.data.objects.get(self.ct_name) or find_ct(context)
                 if ct is None:
@@ -157,7 +176,7 @@ class SINEW_OT_mark_points(bpy.types.Operator):
             self.added += 1
             bpy.ops.ed.undo_push(message="Add Sinew mark")
             self._status(context)
-            context.area.tag_redraw()
+            area.tag_redraw()
             return {"RUNNING_MODAL"}
         return {"PASS_THROUGH"}
 
