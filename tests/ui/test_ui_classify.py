@@ -42,7 +42,8 @@ state = {}
 
 
 def ct_object():
-    # Looked up by name each time: an undo step replaces every ID (and Python's references).
+    # Looked up by name each time: an undo step re-reads every ID that changed, and Python
+    # references to those dangle.
     return bpy.data.objects[state["ct_name"]]
 
 
@@ -222,6 +223,50 @@ def test_click_tissues_classify_and_check_labels():
     yield 10.0  # Cycles draws the CT with the labels
     path = uitest.screenshot("ui_classify.png")
     assert os.path.getsize(path) > 10000
+
+
+def _screen_colour(name, point):
+    """The colour of the window screenshot `name` where the 3D view shows Blender point."""
+    window, area, region = uitest.view3d()
+    area.tag_redraw()
+    co = view3d_utils.location_3d_to_region_2d(region, area.spaces.active.region_3d, point)
+    path = uitest.screenshot(name)
+    img = bpy.data.images.load(path)
+    try:
+        w, h = img.size
+        assert (w, h) == (window.width, window.height), ((w, h), (window.width, window.height))
+        px = np.array(img.pixels[:], dtype=np.float32).reshape(h, w, 4)  # rows from the bottom
+        x, y = region.x + int(round(co.x)), region.y + int(round(co.y))
+        return px[y - 1:y + 2, x - 1:x + 2, :3].reshape(-1, 3).mean(axis=0)
+    finally:
+        bpy.data.images.remove(img)
+
+
+def test_marks_are_drawn_while_marking_or_when_shown():
+    """Air marks are blue squares at their anchors: drawn with "Show marks" on, hidden with
+    it off, drawn again while Mark points runs."""
+    setup()
+    s = bpy.context.scene.sinew
+    air = next(m for m in s.marks if m.region_id == s.regions["air"].region_id)
+    point = Vector(air.anchor)
+
+    def blue(c):
+        return c[2] > 0.6 and c[2] > c[0] + 0.3
+
+    s.show_marks = True
+    yield 1.0
+    c = _screen_colour("ui_marks_shown.png", point)
+    assert blue(c), c
+    s.show_marks = False
+    yield 1.0
+    c = _screen_colour("ui_marks_hidden.png", point)
+    assert not blue(c), c
+    yield from start_marking()
+    yield 1.0
+    c = _screen_colour("ui_marking.png", point)  # the status bar says what the keys do
+    assert blue(c), c
+    yield from press("ESC")
+    s.show_marks = True
 
 
 def test_backspace_removes_the_last_mark():

@@ -117,7 +117,8 @@ class SINEW_OT_mark_points(bpy.types.Operator):
 
     def invoke(self, context, event):
         regions.ensure_default_regions(context.scene)
-        # By name: an undo step (Ctrl+Z while marking) replaces every ID and its Python object.
+        # By name: an undo step (Ctrl+Z while marking) re-reads every ID that changed, and a
+        # Python reference to one of those dangles.
         self.ct_name = find_ct(context).name
         self.added = 0
         _running.add(self)
