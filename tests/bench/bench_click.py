@@ -98,6 +98,9 @@ def inside_blender(args):
         "marks": len(MARKS) + 1, "repetitions": args.reps,
         "median_total_s": med("total_s"), "median_add_mark_s": med("add_mark_s"),
         "median_classify_s": med("classify_s"), "median_stages_s": stages,
+        # The Classify operator beyond the classification itself: the label VDB written to
+        # the cache and loaded into the label object, its material, the report.
+        "median_labels_and_operator_s": statistics.median(r["classify_s"] - r["stages_s"]["total"] for r in reps),
         "min_total_s": min(r["total_s"] for r in reps), "max_total_s": max(r["total_s"] for r in reps),
         "first_classify_s": first_s, "import_s": import_s, "target_s": TARGET_S,
         "meets_target": med("total_s") <= TARGET_S,
@@ -144,7 +147,8 @@ def main():
           f"(min {res['min_total_s']:.2f}, max {res['max_total_s']:.2f}; add_mark "
           f"{res['median_add_mark_s'] * 1000:.0f} ms, classify {res['median_classify_s']:.2f} s: "
           f"rays {s['ray_sampling'] * 1000:.0f} ms, harmonic {s['harmonic'] * 1000:.0f} ms, "
-          f"merging channels {s['merging_channels']:.2f} s, merging {s['merging']:.2f} s) "
+          f"merging channels {s['merging_channels']:.2f} s, merging {s['merging']:.2f} s, "
+          f"label volume and operator {res['median_labels_and_operator_s']:.2f} s) "
           f"target <= {res['target_s']:.0f} s: {'met' if res['meets_target'] else 'NOT met'} "
           f"[{res['cpus']} CPUs]")
 
