@@ -55,12 +55,16 @@ class SINEW_PT_volume(SidebarPanel, bpy.types.Panel):
 
 class SINEW_UL_regions(bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
-        row = layout.row(align=True)
-        row.prop(item, "color", text="")
-        row.prop(item, "name", text="", emboss=False)
-        row.prop(item, "opacity", text="", slider=True)
+        # The sidebar is narrow: the name gets the room; the number key that picks the region
+        # while marking and the mark count stay short; the opacity is edited below the list.
         n = sum(1 for m in context.scene.sinew.marks if m.region_id == item.region_id)
-        row.label(text=f"{n} marks")
+        split = layout.split(factor=0.75, align=True)
+        left = split.split(factor=0.3, align=True)
+        left.prop(item, "color", text="")
+        left.prop(item, "name", text="", emboss=False)
+        right = split.row(align=True)
+        right.alignment = "RIGHT"
+        right.label(text=f"{n}" + (f" [{index + 1}]" if index < 9 else ""))
 
 
 class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
@@ -80,6 +84,9 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         col = row.column(align=True)
         col.operator("sinew.region_add", icon="ADD", text="")
         col.operator("sinew.region_remove", icon="REMOVE", text="")
+        if 0 <= s.active_region_index < len(s.regions):
+            layout.prop(s.regions[s.active_region_index], "opacity", slider=True,
+                        text=f"{s.regions[s.active_region_index].name} opacity")
         layout.operator("sinew.mark_points", icon="RESTRICT_SELECT_OFF")
         row = layout.row(align=True)
         row.operator("sinew.remove_last_mark", icon="BACK", text="Undo mark")
