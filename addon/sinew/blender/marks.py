@@ -181,6 +181,12 @@ class SINEW_OT_mark_points(bpy.types.Operator):
             return {"RUNNING_MODAL"}
         return {"PASS_THROUGH"}
 
+    def cancel(self, context):
+        # Blender ends the operator itself (a file opened, the window closed).
+        _running.discard(self)
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
     def _finish(self, context):
         _running.discard(self)
         context.workspace.status_text_set(None)
