@@ -8,6 +8,7 @@ the tibia's front, ct_muscle for the anterior compartment, a fat-only ramp for t
 under the skin, an air-only ramp beside the leg, ct_skin for the skin.
 """
 import json
+import math
 import os
 import sys
 
@@ -16,7 +17,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 import uitest  # noqa: E402
 from bpy_extras import view3d_utils  # noqa: E402
-from mathutils import Vector  # noqa: E402
+from mathutils import Euler, Vector  # noqa: E402
 
 import sinew  # noqa: E402
 from sinew.blender import materials  # noqa: E402
@@ -299,13 +300,17 @@ def test_marking_started_from_the_sidebar_button():
     assert len(marks) == n + 1, "a click in the viewport added no mark"
     window, area, region = uitest.view3d()
     ui = next(r for r in area.regions if r.type == "UI")
-    x, y = ui.x + ui.width // 2, ui.y + 20  # low in the sidebar, over no button
+    # On the sidebar's own tab "Sinew" (the active one: clicking it changes nothing).
+    scale = bpy.context.preferences.system.ui_scale
+    x, y = ui.x + ui.width - int(10 * scale), ui.y + ui.height - int((24 + 46 * 3) * scale)
+    display = bpy.context.scene.sinew.display
     window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
     yield 0.1
     window.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
     window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
     yield 0.3
     assert len(marks) == n + 1, "a click over the sidebar added a mark"
+    assert bpy.context.scene.sinew.display == display
     assert marking_running()
     yield from press("ESC")
     assert not marking_running()
@@ -342,6 +347,51 @@ def test_ctrl_z_undoes_a_mark():
     assert len(bpy.context.scene.sinew.marks) == n + 2
     yield from press("ESC")
     assert not marking_running()
+
+
+
+def _ray_miss_mm(mark, ijk):
+    """Distance (mm) from voxel ijk to the central ray of a mark."""
+    o, d = np.split(np.array(json.loads(mark.rays_json)[0]), 2)
+    p = (np.asarray(state["volume"].index_to_world) @ np.array([*ijk, 1.0]))[:3]
+    return float(np.linalg.norm(np.cross(p - o, d / np.linalg.norm(d))))
+
+
+def test_marks_in_a_perspective_view_and_the_camera_view():
+    """A click's rays go through what is under the mouse in a perspective view and in the
+    camera view too (the ray origins are then the eye, not a plane in front)."""
+    setup()
+    ct = ct_object()
+    ct.sinew_ct.preset = "ct_muscle"
+    scene = bpy.context.scene
+    window, area, region = uitest.view3d()
+    rv3d = area.spaces.active.region_3d
+    cam = bpy.data.objects.new("front camera", bpy.data.cameras.new("front camera"))
+    scene.collection.objects.link(cam)
+    centre = index_to_blender(ct, (68, 85, 175))
+    cam.location = centre + Vector((0.05, -0.9, 0.1))
+    cam.rotation_euler = (centre - cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    bpy.context.view_layer.update()
+    for perspective in ("PERSP", "CAMERA"):
+        rv3d.view_perspective = perspective
+        if perspective == "PERSP":  # 15 degrees off the front view, from the right
+            rv3d.view_rotation = Euler((math.radians(90), 0, math.radians(15))).to_quaternion()
+        yield 1.0
+        yield from start_marking()
+        yield from press(KEYS[region_index("muscle")])
+        n = len(scene.sinew.marks)
+        yield from click(MUSCLE[0])
+        assert len(scene.sinew.marks) == n + 1, perspective
+        # Within a pixel of the point (at most about 1 mm at this zoom).
+        assert _ray_miss_mm(scene.sinew.marks[-1], MUSCLE[0]) < 1.5, perspective
+        uitest.screenshot(f"ui_marking_{perspective.lower()}.png")
+        yield from press("BACK_SPACE")
+        yield from press("ESC")
+    rv3d.view_perspective = "ORTHO"
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.ops.view3d.view_axis(type="FRONT")
+    yield 0.5
 
 
 uitest.run(globals())
