@@ -157,3 +157,27 @@ def test_marks_survive_a_classify_that_fails_on_a_bad_mark(marked):
     with pytest.raises(RuntimeError, match=r"cannot classify.*marks\[6\]"):
         bpy.ops.sinew.classify()
     assert _scene_state(scene) == before
+
+
+def test_viewport_marks_round_trip_through_a_session_file(marked, tmp_path):
+    """Marks of explicit rays (the viewport's) and per-mark transfer functions come back
+    from a saved session as they were, and classify the same."""
+    scene, ct = marked
+    before = _marks_state(scene)
+    voxels = {k: v["voxels"] for k, v in json.loads(scene.sinew.last_report)["regions"].items()}
+    path = str(tmp_path / "s.json")
+    assert bpy.ops.sinew.save_session(filepath=path) == {"FINISHED"}
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.sinew.load_session(filepath=path) == {"FINISHED"}
+    scene = bpy.context.scene
+    after = _marks_state(scene)
+    assert [m[0] for m in after] == [m[0] for m in before]  # region ids, in order
+    ray_mark = scene.sinew.marks[2]
+    assert json.loads(ray_mark.rays_json) == [pytest.approx(r) for r in json.loads(before[2][2])]
+    for a, b in zip(after, before):
+        assert json.loads(a[4]) == json.loads(b[4])  # the transfer function of each mark
+        assert a[5] == pytest.approx(b[5], abs=1e-6)  # where it is drawn
+    scene.sinew.fill_unseeded = True
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    again = {k: v["voxels"] for k, v in json.loads(scene.sinew.last_report)["regions"].items()}
+    assert again == voxels

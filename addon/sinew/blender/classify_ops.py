@@ -57,6 +57,9 @@ def apply_session_state(scene, session, ct_obj, volume):
         regions.add_region(scene, r["name"], r.get("color", (0.5, 0.5, 0.5)), r.get("opacity"), r["id"])
     regions.ensure_default_regions(scene)
     s.marks.clear()
+    # A CT object imported a moment ago has a stale matrix_world (identity, not its 0.001
+    # scale) until the view layer updates: the anchors would be in mm, drawn 1000x away.
+    bpy.context.view_layer.update()
     for mk in session.get("marks", []):
         m = s.marks.add()
         m.region_id = mk["region"]
