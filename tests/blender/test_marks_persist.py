@@ -181,3 +181,22 @@ def test_viewport_marks_round_trip_through_a_session_file(marked, tmp_path):
     assert bpy.ops.sinew.classify() == {"FINISHED"}
     again = {k: v["voxels"] for k, v in json.loads(scene.sinew.last_report)["regions"].items()}
     assert again == voxels
+
+
+def test_labels_sit_on_the_ct_right_after_import(addon, small_ct):
+    """A script that imports, marks and classifies at once (no view layer update between):
+    the label object gets the CT's transform (its 0.001 scale), not a stale identity."""
+    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_muscle")
+    scene = bpy.context.scene
+    ct = bpy.context.active_object
+    tf = json.dumps(materials.get_transfer_function(ct.active_material))
+    for name, x in (("bone", 120.0), ("muscle", 127.0), ("air", 137.0)):
+        m = scene.sinew.marks.add()
+        m.region_id = region_id(scene, name)
+        m.rays_json = json.dumps([[x, 150.0, 330.0, 0.0, 1.0, 0.0]])
+        m.transfer_function_json = tf if name != "air" else json.dumps(AIR_TF)
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    labels = next(o for o in scene.objects if o.get("sinew_labels"))
+    bpy.context.view_layer.update()
+    assert tuple(labels.matrix_world.to_scale()) == pytest.approx((0.001,) * 3)
+    assert [tuple(r) for r in labels.matrix_world] == [pytest.approx(tuple(r)) for r in ct.matrix_world]
