@@ -7,6 +7,7 @@ import tempfile
 import numpy as np
 
 from . import _native
+from ._native import SinewError
 from .transfer import SpecError
 
 CT_GRID = "ct"
@@ -82,8 +83,12 @@ def write_region_masks_vdb(path, labels, region_ids, metadata):
     """One 0/1 grid per region (`region_<id>`) of a label volume, for renderers: a single
     id grid would be interpolated into the ids between two regions at every boundary."""
     ids = np.rint(labels.values).astype(np.int32)
+    present = set(np.unique(ids).tolist())
+    # A region without voxels gets no grid (its Attribute node reads 0, which is right).
     masks = [(region_grid(i), _native.Volume((ids == i).astype(np.float32), labels.index_to_world, ""),
-              0.0, True) for i in region_ids]
+              0.0, True) for i in region_ids if i in present]
+    if not masks:
+        raise SinewError("the classification labeled no voxel")
     _native.write_vdb(path, masks, metadata)
 
 
