@@ -6,6 +6,8 @@ import os
 import time
 
 from . import io
+from .classification import classify_session
+from .modeling import model_session_muscles
 from .transfer import SpecError, resolve_spec, transfer_function
 
 SCHEMA_VERSION = 1
@@ -63,9 +65,6 @@ def run_session(session, base_dir, out_dir=None, log=print):
 
     Returns (report, CT volume, transfer-function spec, label volume or None) so a caller
     (the Blender batch entry) can go on to render without recomputing anything."""
-    from .classification import classify_session
-    from .modeling import model_session_muscles
-
     check_session(session)
     out = output_dir(session, base_dir, out_dir)
     os.makedirs(out, exist_ok=True)

@@ -101,6 +101,8 @@ void bind_classification(py::module_& m) {
         py::arg("ortho_scale") = 1.0, py::arg("size") = std::array<int, 2>{800, 800}, py::arg("pixel"),
         py::arg("radius_px") = 0.0,
         "World rays (origins (n,3), directions (n,3)) of a brush of radius_px around a pixel.");
+  m.def("brush_offsets", &brush_offsets, py::arg("radius_px"),
+        "Pixel offsets (dx, dy) of the brush disc, the clicked pixel (0, 0) first.");
   m.def("index_rays_to_world",
         [](const Volume& v, const Points& o, const Points& d) {
           std::vector<Ray> rays = to_rays(o, d);

@@ -43,13 +43,18 @@ Ray camera_ray(const Camera& c, double px, double py) {
   return {c.origin + s * (x * fr.right + y * fr.up), fr.forward};
 }
 
-std::vector<Ray> brush_rays(const Camera& c, double px, double py, double radius_px) {
-  std::vector<Ray> rays{camera_ray(c, px, py)};
+std::vector<std::array<int, 2>> brush_offsets(double radius_px) {
+  std::vector<std::array<int, 2>> offsets{{0, 0}};
   const int r = static_cast<int>(std::floor(std::max(0.0, radius_px)));
   for (int dy = -r; dy <= r; ++dy)
     for (int dx = -r; dx <= r; ++dx)
-      if ((dx || dy) && dx * dx + dy * dy <= radius_px * radius_px)
-        rays.push_back(camera_ray(c, px + dx, py + dy));
+      if ((dx || dy) && dx * dx + dy * dy <= radius_px * radius_px) offsets.push_back({dx, dy});
+  return offsets;
+}
+
+std::vector<Ray> brush_rays(const Camera& c, double px, double py, double radius_px) {
+  std::vector<Ray> rays;
+  for (const auto& [dx, dy] : brush_offsets(radius_px)) rays.push_back(camera_ray(c, px + dx, py + dy));
   return rays;
 }
 

@@ -1,13 +1,12 @@
 """The label Volume object beside the CT: one colour and opacity per region, from the
 region list. Each region is its own 0/1 grid so rendering never blends two region ids."""
 
-import math
 import os
 
 import bpy
 
 from .. import io
-from . import ct_object
+from . import ct_object, materials
 
 
 def _region_nodes(mat):
@@ -62,8 +61,7 @@ def set_label_colours(mat, regions, voxel_size):
     by_id = {r.region_id: r for r in regions}
     for n in mat.node_tree.nodes:
         if "sinew_region" in n and n["sinew_region"] in by_id:
-            opacity = min(by_id[n["sinew_region"]].opacity, 0.999)
-            n.inputs[1].default_value = -math.log(1.0 - opacity) / voxel_size
+            n.inputs[1].default_value = materials.density(by_id[n["sinew_region"]].opacity, voxel_size)
         if "sinew_region_colour" in n and n["sinew_region_colour"] in by_id:
             n.inputs["Color"].default_value = (*by_id[n["sinew_region_colour"]].color, 1.0)
 

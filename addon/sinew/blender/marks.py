@@ -9,25 +9,17 @@ from bpy_extras import view3d_utils
 from gpu_extras.batch import batch_for_shader
 from mathutils import Vector
 
-from .. import io
+from .. import _native, io
 from ..transfer import SpecError, transfer_function
 from . import materials, regions
-from .panels import active_ct, find_ct
-
-
-def _brush_offsets(radius):
-    """Pixel offsets of the brush disc (the clicked pixel first)."""
-    r = int(math.floor(radius))
-    offs = [(dx, dy) for dy in range(-r, r + 1) for dx in range(-r, r + 1)
-            if (dx or dy) and dx * dx + dy * dy <= radius * radius]
-    return [(0, 0)] + offs
+from .panels import find_ct
 
 
 def view_rays(region, rv3d, ct_obj, x, y, radius):
     """The mark's rays from the 3D view through region pixel (x, y), in the CT's world (mm)."""
     to_ct = ct_obj.matrix_world.inverted()
     rays = []
-    for dx, dy in _brush_offsets(radius):
+    for dx, dy in _native.brush_offsets(radius):
         co = (x + dx, y + dy)
         origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, co)
         direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, co)

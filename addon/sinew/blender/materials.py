@@ -13,6 +13,12 @@ DENSITY = "Sinew Density Scale"
 OFFSET = "Sinew Value Offset"
 
 
+def density(opacity, voxel_size):
+    """Volume density per Blender unit of an opacity per voxel (the CT material computes the
+    same, -ln(1 - alpha) / voxel_size, in nodes because its alpha varies per voxel)."""
+    return -math.log(1.0 - min(opacity, 0.999)) / voxel_size
+
+
 def _node(nodes, kind, name, location):
     n = nodes.new(kind)
     n.name = n.label = name

@@ -1,10 +1,9 @@
 """The muscle Volume object: muscles.vdb's fiber density shaded red, tendons white, lit
 along the fibers (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of line illumination)."""
 
-import math
-
 import bpy
 
+from . import materials
 from .ct_object import MM_TO_M
 
 MUSCLE_RED = (0.75, 0.10, 0.08, 1.0)
@@ -62,7 +61,7 @@ def _material(name, voxel_size):
     shade = node("ShaderNodeMixRGB", 150, 50, blend_type="MULTIPLY")
     shade.inputs["Fac"].default_value = 1.0
     density = node("ShaderNodeMath", -500, 250, operation="MULTIPLY")
-    density.inputs[1].default_value = -math.log(1.0 - OPACITY) / voxel_size
+    density.inputs[1].default_value = materials.density(OPACITY, voxel_size)
     emission = node("ShaderNodeEmission", 350, 100)
     absorption = node("ShaderNodeVolumeAbsorption", 350, -100)
     absorption.inputs["Color"].default_value = (0, 0, 0, 1)

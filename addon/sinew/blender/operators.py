@@ -16,7 +16,7 @@ class SINEW_OT_import_ct(bpy.types.Operator, ImportHelper):
 
     bl_idname = "sinew.import_ct"
     bl_label = "CT Volume (Sinew)"
-    bl_options = {"REGISTER", "UNDO", "PRESET"}
+    bl_options = {"REGISTER", "UNDO"}
 
     filter_glob: bpy.props.StringProperty(
         default="*.nrrd;*.nhdr;*.mhd;*.mha;*.nii;*.nii.gz;*.slc;*.vdb;*.dcm", options={"HIDDEN"})

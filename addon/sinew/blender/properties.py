@@ -30,19 +30,14 @@ class SinewCTSettings(bpy.types.PropertyGroup):
     value_range: bpy.props.FloatVectorProperty(name="Value range", size=2)
     units: bpy.props.StringProperty(name="Units")
     preset: bpy.props.EnumProperty(name="Preset", items=_preset_items, update=_apply_preset,
-                                   description="Transfer function preset; editing the ramp makes it Custom")
-
-
-CLASSES = (SinewCTSettings,)
+                                   description="Transfer function preset: choosing one rewrites the window and the ramp")
 
 
 def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
+    bpy.utils.register_class(SinewCTSettings)
     bpy.types.Object.sinew_ct = bpy.props.PointerProperty(type=SinewCTSettings)
 
 
 def unregister():
     del bpy.types.Object.sinew_ct
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+    bpy.utils.unregister_class(SinewCTSettings)

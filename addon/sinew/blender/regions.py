@@ -121,13 +121,14 @@ def mark_to_session(mark):
 CLASSES = (SinewRegion, SinewMark, SinewClassifySettings)
 
 
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
+
+
 def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
+    _register_classes()
     bpy.types.Scene.sinew = bpy.props.PointerProperty(type=SinewClassifySettings)
 
 
 def unregister():
     del bpy.types.Scene.sinew
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+    _unregister_classes()

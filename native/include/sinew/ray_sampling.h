@@ -6,6 +6,7 @@
 #include <sinew/volume.h>
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -35,6 +36,9 @@ Ray camera_ray(const Camera& camera, double px, double py);
 // The brush: rays through every pixel centre within radius_px of the pixel (the pixel's own
 // ray always included), so one click gives a small bundle of rays.
 std::vector<Ray> brush_rays(const Camera& camera, double px, double py, double radius_px);
+// The brush's pixel offsets (dx, dy) within radius_px, the clicked pixel (0, 0) first; the
+// Blender viewport casts its own rays through the same pixels.
+std::vector<std::array<int, 2>> brush_offsets(double radius_px);
 
 // A ray given in voxel coordinates (voxel centres at integers) mapped to world.
 Ray index_ray_to_world(const Volume& volume, const Ray& index_ray);
