@@ -70,9 +70,9 @@ void configure(ClassificationParams& p, const py::kwargs& kw) {
   }
 }
 
-py::array_t<std::uint8_t> label_array(std::vector<std::uint8_t> labels, const std::array<std::int64_t, 3>& dims) {
-  auto* heap = new std::vector<std::uint8_t>(std::move(labels));
-  py::capsule owner(heap, [](void* p) { delete static_cast<std::vector<std::uint8_t>*>(p); });
+py::array_t<std::uint8_t> label_array(VoxelVector<std::uint8_t> labels, const std::array<std::int64_t, 3>& dims) {
+  auto* heap = new VoxelVector<std::uint8_t>(std::move(labels));
+  py::capsule owner(heap, [](void* p) { delete static_cast<VoxelVector<std::uint8_t>*>(p); });
   return py::array_t<std::uint8_t>({dims[2], dims[1], dims[0]}, heap->data(), owner);
 }
 

@@ -7,17 +7,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <memory>
 #include <string>
 
 namespace sinew {
 
 double srm_b2(double n, double q, double voxels, double g) {
   return g * g / (2.0 * q * n) * (std::min(g, n) * std::log1p(n) + 2.0 * std::log(6.0 * voxels));
-}
-
-inline int RegionMerging::key(std::size_t v, std::size_t w) const {
-  return std::max(std::abs(int(value_[v]) - int(value_[w])), std::abs(int(gradient_[v]) - int(gradient_[w])));
 }
 
 RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
@@ -79,14 +74,34 @@ template <typename F>
 void RegionMerging::for_slice_edges(std::int64_t k, F&& fn) const {
   const std::int64_t nx = dims_[0], ny = dims_[1], nz = dims_[2];
   const std::size_t stride[3] = {1, std::size_t(nx), std::size_t(nx * ny)};
-  for (std::int64_t j = 0; j < ny; ++j)
-    for (std::int64_t i = 0; i < nx; ++i) {
-      const std::size_t idx = stride[2] * std::size_t(k) + stride[1] * std::size_t(j) + std::size_t(i);
-      if (!nan_.empty() && nan_[idx]) continue;
-      const bool has[3] = {i + 1 < nx, j + 1 < ny, k + 1 < nz};
-      for (int a = 0; a < 3; ++a)
-        if (has[a] && (nan_.empty() || !nan_[idx + stride[a]])) fn(idx, a, key(idx, idx + stride[a]));
+  const std::uint8_t* val = value_.data();
+  const std::uint8_t* grad = gradient_.data();
+  // A row's keys per axis first, in loops the compiler vectorises; kNone marks no edge
+  // (the border, a NaN end). Then the edges in voxel, axis order.
+  constexpr std::uint16_t kNone = 256;
+  std::vector<std::uint16_t> keys(3 * std::size_t(nx));
+  for (std::int64_t j = 0; j < ny; ++j) {
+    const std::size_t row = stride[2] * std::size_t(k) + stride[1] * std::size_t(j);
+    const bool has[3] = {true, j + 1 < ny, k + 1 < nz};
+    for (int a = 0; a < 3; ++a) {
+      std::uint16_t* out = &keys[std::size_t(a) * nx];
+      if (!has[a]) {
+        std::fill(out, out + nx, kNone);
+        continue;
+      }
+      const std::uint8_t *v0 = val + row, *v1 = v0 + stride[a], *g0 = grad + row, *g1 = g0 + stride[a];
+      const std::int64_t last = a == 0 ? nx - 1 : nx;
+      for (std::int64_t i = 0; i < last; ++i)
+        out[i] = std::uint16_t(std::max(std::abs(int(v0[i]) - int(v1[i])), std::abs(int(g0[i]) - int(g1[i]))));
+      if (a == 0) out[nx - 1] = kNone;
+      if (!nan_.empty())
+        for (std::int64_t i = 0; i < last; ++i)
+          if (nan_[row + i] || nan_[row + i + stride[a]]) out[i] = kNone;
     }
+    for (std::int64_t i = 0; i < nx; ++i)
+      for (int a = 0; a < 3; ++a)
+        if (const std::uint16_t key = keys[std::size_t(a) * nx + i]; key != kNone) fn(row + i, a, int(key));
+  }
 }
 
 // Calls visit(v, w) for every edge in increasing key order (within a key: slice, then voxel
@@ -156,7 +171,19 @@ std::size_t RegionMerging::for_each_sorted_edge(std::uint32_t* buffer, std::size
 RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const RegionMergingParams& p) const {
   if (!(p.q > 0)) throw Error("region merging: Q must be positive");
   RegionMergingResult res;
-  res.labels.assign(n_, 0);
+  // Union-find: a root holds -size, others their parent. Means in 1/256 level fixed point.
+  // Filled in parallel: the first touch of this memory is a large part of the cost.
+  res.labels.resize(n_);
+  VoxelVector<std::int32_t> parent(n_);
+  VoxelVector<std::uint16_t> mean(2 * n_);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_, std::size_t(1) << 16), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      res.labels[i] = 0;
+      parent[i] = -1;
+      mean[2 * i] = std::uint16_t(value_[i] << 8);
+      mean[2 * i + 1] = std::uint16_t(gradient_[i] << 8);
+    }
+  });
   for (const Seed& s : seeds) {
     if (s.voxel < 0 || std::size_t(s.voxel) >= n_)
       throw Error("region merging: seed voxel " + std::to_string(s.voxel) + " lies outside the volume");
@@ -169,13 +196,9 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
     if (!nan_.empty() && nan_[s.voxel]) continue;
     l = std::uint8_t(s.region);
   }
-  // Union-find: a root holds -size, others their parent. Means in 1/256 level fixed point.
-  std::vector<std::int32_t> parent(n_, -1);
-  std::vector<std::uint16_t> mean(2 * n_);
-  for (std::size_t i = 0; i < n_; ++i) mean[2 * i] = std::uint16_t(value_[i] << 8), mean[2 * i + 1] = std::uint16_t(gradient_[i] << 8);
   // The buffer holds at least one slice's edges (the unit of the parallel bucket sort).
   const std::size_t cap = std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, std::size_t(3 * dims_[0] * dims_[1]));
-  std::unique_ptr<std::uint32_t[]> buffer(new std::uint32_t[cap]);  // no zero fill: written before read
+  VoxelVector<std::uint32_t> buffer(cap);  // uninitialised: written before read
   res.bytes = n_ * 2 + nan_.size() / 8 + slice_counts_.size() * sizeof(std::size_t) + parent.size() * 4 + mean.size() * 2 + res.labels.size() + cap * 4;
 
   auto find = [&](std::size_t x) {
@@ -191,8 +214,9 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
   auto unite = [&](std::size_t a, std::size_t b) {  // a, b roots
     std::int32_t na = -parent[a], nb = -parent[b];
     if (na < nb) std::swap(a, b), std::swap(na, nb);  // union by size
+    const double inv = 1.0 / double(na + nb);  // one division per merge, not one per channel
     for (int c = 0; c < 2; ++c)
-      mean[2 * a + c] = std::uint16_t((double(mean[2 * a + c]) * na + double(mean[2 * b + c]) * nb) / double(na + nb) + 0.5);
+      mean[2 * a + c] = std::uint16_t((double(mean[2 * a + c]) * na + double(mean[2 * b + c]) * nb) * inv + 0.5);
     parent[a] = -(na + nb);
     parent[b] = std::int32_t(a);
     if (res.labels[a] == 0) res.labels[a] = res.labels[b];
@@ -214,7 +238,7 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
     return g * g / (2.0 * p.q * size) * (g * ln_n + ln6N2);
   };
 
-  res.passes = for_each_sorted_edge(buffer.get(), cap, [&](std::size_t v, std::size_t w) {
+  res.passes = for_each_sorted_edge(buffer.data(), cap, [&](std::size_t v, std::size_t w) {
     if (parent[v] >= 0 && parent[v] == parent[w]) return;  // same parent: one region already
     std::size_t a = find(v), b = find(w);
     if (a == b) return;
@@ -230,7 +254,7 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
   if (p.fill_unseeded)
     // Visiting edges again in order grows seeded regions into unseeded neighbours through
     // their most similar boundaries first (a Kruskal-style flood).
-    res.passes += for_each_sorted_edge(buffer.get(), cap, [&](std::size_t v, std::size_t w) {
+    res.passes += for_each_sorted_edge(buffer.data(), cap, [&](std::size_t v, std::size_t w) {
       if (parent[v] >= 0 && parent[v] == parent[w]) return;
       std::size_t a = find(v), b = find(w);
       if (a != b && (res.labels[a] == 0 || res.labels[b] == 0)) unite(a, b);

@@ -32,10 +32,10 @@ TEST(RegionMerging, QuantisesValuesAndGradient) {
   Volume v({3, 1, 1});
   v.values = {0, 100, 200};
   const RegionMerging rm(v, 0, 255);
-  EXPECT_EQ(rm.value_channel(), (std::vector<std::uint8_t>{0, 100, 200}));
-  EXPECT_EQ(rm.gradient_channel(), (std::vector<std::uint8_t>{100, 100, 100}));
+  EXPECT_EQ(rm.value_channel(), (VoxelVector<std::uint8_t>{0, 100, 200}));
+  EXPECT_EQ(rm.gradient_channel(), (VoxelVector<std::uint8_t>{100, 100, 100}));
   const RegionMerging full(v);  // the value range by default
-  EXPECT_EQ(full.value_channel(), (std::vector<std::uint8_t>{0, 128, 255}));
+  EXPECT_EQ(full.value_channel(), (VoxelVector<std::uint8_t>{0, 128, 255}));
 }
 
 TEST(RegionMerging, PredicateDecidesTwoVoxels) {

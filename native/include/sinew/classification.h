@@ -31,7 +31,7 @@ struct MarkSummary {
 };
 
 struct ClassificationResult {
-  std::vector<std::uint8_t> labels;  // per voxel, x fastest: region id or 0
+  VoxelVector<std::uint8_t> labels;  // per voxel, x fastest: region id or 0
   std::vector<Seed> seeds;           // the classified unlabeled points
   std::size_t labeled_points = 0, unlabeled_points = 0;
   std::map<int, std::size_t> labeled_per_region, seeds_per_region, voxels_per_region;

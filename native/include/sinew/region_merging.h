@@ -4,6 +4,7 @@
 // difference (scalar value, gradient magnitude; both quantised to g = 256 levels) and two
 // regions merge when the SRM predicate holds on both channels. Seeds carry region ids:
 // regions with different ids never merge, a merge with one seeded region takes its id.
+#include <sinew/memory.h>
 #include <sinew/volume.h>
 
 #include <array>
@@ -27,7 +28,7 @@ struct RegionMergingParams {
 };
 
 struct RegionMergingResult {
-  std::vector<std::uint8_t> labels;  // per voxel: region id or 0 (unclassified)
+  VoxelVector<std::uint8_t> labels;  // per voxel: region id or 0 (unclassified)
   std::size_t merges = 0;
   std::size_t regions = 0;           // regions left (NaN voxels excluded)
   std::size_t passes = 0;            // scans over the voxels to enumerate sorted edges
@@ -47,8 +48,8 @@ class RegionMerging {
 
   RegionMergingResult run(const std::vector<Seed>& seeds, const RegionMergingParams& params = {}) const;
 
-  const std::vector<std::uint8_t>& value_channel() const { return value_; }
-  const std::vector<std::uint8_t>& gradient_channel() const { return gradient_; }
+  const VoxelVector<std::uint8_t>& value_channel() const { return value_; }
+  const VoxelVector<std::uint8_t>& gradient_channel() const { return gradient_; }
   std::array<float, 2> value_range() const { return {low_, high_}; }
 
  private:
@@ -56,12 +57,11 @@ class RegionMerging {
   std::size_t for_each_sorted_edge(std::uint32_t* buffer, std::size_t cap, F&& visit) const;
   template <typename F>
   void for_slice_edges(std::int64_t k, F&& fn) const;  // fn(voxel, axis, key) per edge of slice k
-  int key(std::size_t v, std::size_t w) const;
 
   std::array<std::int64_t, 3> dims_;
   std::size_t n_;
   float low_, high_;
-  std::vector<std::uint8_t> value_, gradient_;
+  VoxelVector<std::uint8_t> value_, gradient_;
   std::vector<bool> nan_;  // empty when the volume has no NaN
   std::array<std::size_t, 256> counts_{};  // edges per key
   std::vector<std::size_t> slice_counts_;    // edges per (z slice, key)
