@@ -157,13 +157,13 @@ TEST(Harmonic, SparseKnnGraphMatchesDirectSolveOnTheSameGraph) {
 TEST(Harmonic, KNearestMatchesBruteForce) {
   const Problem p = random_problem(1, 300, 1, 5);
   const auto nb = k_nearest(p.XU, 5);
+  ASSERT_EQ(nb.size(), 300u * 5u);
   for (int i = 0; i < 300; ++i) {
     std::vector<std::pair<double, int>> d;
     for (int j = 0; j < 300; ++j)
       if (j != i) d.emplace_back((p.XU.row(i) - p.XU.row(j)).squaredNorm(), j);
     std::sort(d.begin(), d.end());
-    ASSERT_EQ(nb[i].size(), 5u);
-    for (int k = 0; k < 5; ++k) EXPECT_EQ(nb[i][k], d[k].second);
+    for (int k = 0; k < 5; ++k) EXPECT_EQ(nb[std::size_t(i) * 5 + k], d[k].second);
   }
 }
 

@@ -41,7 +41,8 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& labeled_features,
                                  const Eigen::MatrixXd& unlabeled_features,
                                  const HarmonicParams& params = {});
 
-// The k nearest other points of each row (Euclidean), by a k-d tree; used for the sparse graph.
-std::vector<std::vector<int>> k_nearest(const Eigen::MatrixXd& points, int k);
+// The k nearest other points of each row (Euclidean), by a k-d tree, nearest first: row i's
+// neighbours are out[i * k .. i * k + k). Used for the sparse graph; k < rows.
+std::vector<int> k_nearest(const Eigen::MatrixXd& points, int k);
 
 }  // namespace sinew
