@@ -405,13 +405,15 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
         const int j = ws.knn[std::size_t(i) * k + t];
         nb[at[i]++] = j, nb[at[j]++] = i;
       }
+    // A mutual pair once: compacted in place, a neighbour seen in row i carries the mark i.
+    auto& seen = ws.parent;
+    seen.assign(n, -1);
     int kept = 0;
-    for (int i = 0; i < n; ++i) {  // each row sorted, a mutual pair once, compacted in place
-      const auto b = nb.begin() + start[i], e = nb.begin() + start[i + 1];
-      std::sort(b, e);
-      const auto last = std::unique(b, e);
+    for (int i = 0; i < n; ++i) {
+      const int b = start[i], e = start[i + 1];
       start[i] = kept;  // start[i + 1] is still the old one, read next
-      kept = int(std::copy(b, last, nb.begin() + kept) - nb.begin());
+      for (int t = b; t < e; ++t)
+        if (const int j = nb[t]; seen[j] != i) seen[j] = i, nb[kept++] = j;
     }
     start[n] = kept;
     nb.resize(kept);
