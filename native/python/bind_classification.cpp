@@ -167,7 +167,7 @@ void bind_classification(py::module_& m) {
           }
           return label_array(std::move(r.labels), v.dims);
         },
-        py::arg("volume"), py::arg("seed_voxels"), py::arg("seed_regions"), py::arg("q") = 32.0,
+        py::arg("volume"), py::arg("seed_voxels"), py::arg("seed_regions"), py::arg("q") = RegionMergingParams{}.q,
         py::arg("fill_unseeded") = false, py::arg("value_range") = std::array<float, 2>{0, 0},
         "Seeded statistical region merging: a (z, y, x) uint8 label array.");
 
