@@ -62,6 +62,7 @@ void configure(ClassificationParams& p, const py::kwargs& kw) {
     else if (k == "min_observed_alpha") p.min_observed_alpha = v.cast<float>();
     else if (k == "srm_q") p.merging.q = v.cast<double>();
     else if (k == "fill_unseeded") p.merging.fill_unseeded = v.cast<bool>();
+    else if (k == "srm_coarse_q") p.coarse_q = v.cast<double>();
     else if (k == "value_range") {
       if (v.is_none()) p.value_range.reset();
       else p.value_range = v.cast<std::array<float, 2>>();
@@ -182,7 +183,7 @@ void bind_classification(py::module_& m) {
       .def("configure", [](Classification& c, const py::kwargs& kw) { configure(c.params(), kw); },
            "Change parameters: mode, sigma, theta, margin, class_mass_normalisation, knn, dense_max, "
            "tolerance, step, min_alpha, termination, group_tolerance, representatives, visible_only, min_group_samples, "
-           "min_observed_alpha, srm_q, fill_unseeded, value_range.")
+           "min_observed_alpha, srm_q, fill_unseeded, srm_coarse_q, value_range.")
       .def("add_transfer_function", &Classification::add_transfer_function, py::arg("transfer_function"))
       .def("add_mark",
            [](Classification& c, int region, const Points& o, const Points& d, int tf) {

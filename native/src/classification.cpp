@@ -71,6 +71,7 @@ MarkSummary Classification::add_mark(int region, const std::vector<Ray>& rays, i
 
 ClassificationResult Classification::run() {
   if (marks_.empty()) throw Error("classification: there are no marks yet (mark at least two regions)");
+  if (!(params_.coarse_q >= 0)) throw Error("classification: srm_coarse_q must be >= 0 (0: no coarse pass)");
   std::vector<int> marked;
   for (const auto& s : summaries_) marked.push_back(s.region);
   std::sort(marked.begin(), marked.end());
@@ -129,7 +130,17 @@ ClassificationResult Classification::run() {
     merging_ = std::make_unique<RegionMerging>(*volume_, range[0], range[1]);
   res.seconds_channels = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
-  RegionMergingResult srm = merging_->run(res.seeds, params_.merging);
+  RegionMergingParams fine = params_.merging;
+  if (params_.coarse_q > 0) fine.fill_unseeded = false;
+  RegionMergingResult srm = merging_->run(res.seeds, fine);
+  if (params_.coarse_q > 0) {
+    std::vector<Seed> labeled;
+    for (std::size_t i = 0; i < srm.labels.size(); ++i)
+      if (srm.labels[i]) labeled.push_back({std::int64_t(i), srm.labels[i]});
+    RegionMergingParams coarse = params_.merging;
+    coarse.q = params_.coarse_q;
+    srm = merging_->run(labeled, coarse);
+  }
   res.seconds_merging = seconds_since(t0);
   res.srm_regions = srm.regions;
   res.labels = std::move(srm.labels);

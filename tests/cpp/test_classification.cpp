@@ -75,3 +75,35 @@ TEST(Classification, BadInputGivesClearErrors) {
   EXPECT_THROW(Classification(ball_volume(), {1}), Error);
   EXPECT_THROW(Classification(ball_volume(), {1, 300}), Error);
 }
+
+TEST(Classification, CoarsePassJoinsSimilarUnseededRegionsOnly) {
+  // Slabs along x: A (100) and C (600) are marked; B (140) is close to A, D (1000) is far
+  // from everything. Neither B nor D has a seed.
+  auto v = std::make_shared<Volume>(std::array<std::int64_t, 3>{24, 24, 24});
+  const float slab[4] = {100, 140, 600, 1000};
+  for (std::int64_t k = 0; k < 24; ++k)
+    for (std::int64_t j = 0; j < 24; ++j)
+      for (std::int64_t i = 0; i < 24; ++i) v->values[v->index(i, j, k)] = slab[i / 6];
+  auto run = [&](double coarse_q, bool fill) {
+    ClassificationParams p;
+    p.coarse_q = coarse_q;
+    p.merging.fill_unseeded = fill;
+    Classification c(v, {1, 2}, p);
+    const int tf = c.add_transfer_function(tissue_bone_tf());
+    c.add_mark(1, {{{2, -5, 12}, {0, 1, 0}}}, tf);
+    c.add_mark(2, {{{14, -5, 12}, {0, 1, 0}}}, tf);
+    const ClassificationResult r = c.run();
+    return std::array<int, 4>{r.labels[v->index(2, 12, 12)], r.labels[v->index(8, 12, 12)],
+                              r.labels[v->index(14, 12, 12)], r.labels[v->index(20, 12, 12)]};
+  };
+  EXPECT_EQ(run(0, false), (std::array<int, 4>{1, 0, 2, 0}));   // the fine scale keeps B apart
+  EXPECT_EQ(run(32, false), (std::array<int, 4>{1, 1, 2, 0}));  // coarser: B joins A, D stays out
+  EXPECT_EQ(run(32, true), (std::array<int, 4>{1, 1, 2, 2}));   // the flood still fills D
+  ClassificationParams bad;
+  bad.coarse_q = -1;
+  Classification c(v, {1, 2}, bad);
+  const int tf = c.add_transfer_function(tissue_bone_tf());
+  c.add_mark(1, {{{2, -5, 12}, {0, 1, 0}}}, tf);
+  c.add_mark(2, {{{14, -5, 12}, {0, 1, 0}}}, tf);
+  EXPECT_THROW(c.run(), Error);
+}

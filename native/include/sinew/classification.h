@@ -22,6 +22,11 @@ struct ClassificationParams {
   float min_observed_alpha = 0.05f;  // a ray seeing less gives no labeled point
   // Range quantised to the 256 SRM levels; unset: the window of the first transfer function.
   std::optional<std::array<float, 2>> value_range;
+  // When > 0, a second merging pass at this smaller (coarser) Q, seeded with every voxel the
+  // first pass labeled: regions still unseeded join a labeled neighbour only where the SRM
+  // predicate holds at the coarser scale, not by the flood of fill_unseeded (which then
+  // applies to this pass only). Costs a second merging run and 16 bytes per labeled voxel.
+  double coarse_q = 0;
 };
 
 struct MarkSummary {
