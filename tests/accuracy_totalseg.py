@@ -9,8 +9,9 @@ tests/python/test_accuracy_totalseg.py): skeletal muscle >= 0.75, subcutaneous f
 Marks are made by a simulated user from two views (rays along -y, anterior to posterior, and
 along +x, right to left), at most 20, each under a transfer function that shows its tissue.
 The user knows the anatomy: per region it picks the line where the reference tissue is the
-first thing visible. Deep tissue is marked through a cut-away (the ray starts just in front
-of it, as with a clipping plane), which the session file's bare index-space rays express.
+first thing visible, then looks at the result and marks where it is wrong. Deep tissue is
+marked through a cut-away (the ray starts just in front of it, as with a clipping plane),
+which the session file's bare index-space rays express.
 
 Usage: PYTHONPATH=addon python3 tests/accuracy_totalseg.py [DATA_DIR]
 """
@@ -39,8 +40,13 @@ REGIONS = {
     "colon": (6, (-1024, -300), (0.45, 0.3, 0.15)),
     "liver": (7, (30, 75), (0.6, 0.35, 0.2)),
     "bone": (8, (130, 1500), (0.96, 0.94, 0.86)),
+    # The soft-tissue organs the user does not model (spleen, stomach, pancreas, gallbladder,
+    # adrenals, small bowel, duodenum, great vessels): unmarked, the first seed reaching them
+    # takes them, often a muscle seed in the abdominal wall beside the spleen.
+    "other_organs": (9, (0, 80), (0.5, 0.6, 0.5)),
 }
-SEG_IDS = {"kidneys": [2, 3], "colon": [20], "liver": [5], "bone": [30, 31, 32, 33] + list(range(92, 116))}
+SEG_IDS = {"kidneys": [2, 3], "colon": [20], "liver": [5], "bone": [30, 31, 32, 33] + list(range(92, 116)),
+           "other_organs": [1, 4, 6, 7, 8, 9, 18, 19, 52, 63, 64]}
 TISSUE_IDS = {"subcutaneous_fat": 1, "torso_fat": 2, "skeletal_muscle": 3}
 FLOORS = {"skeletal_muscle": 0.75, "subcutaneous_fat": 0.8}
 DIRECTIONS = {"anterior": np.array([0.0, -1.0, 0.0]), "right": np.array([1.0, 0.0, 0.0])}
@@ -79,9 +85,14 @@ def reference(data_dir):
     return ct, masks
 
 
-# Marks per region (20 in all); they alternate between the two views.
-MARK_COUNTS = {"air": 2, "subcutaneous_fat": 3, "torso_fat": 3, "skeletal_muscle": 4, "kidneys": 2,
-               "colon": 2, "liver": 2, "bone": 2}
+# Marks per region before the user has seen a result; they alternate between the two views.
+MARK_COUNTS = {"air": 1, "subcutaneous_fat": 2, "torso_fat": 2, "skeletal_muscle": 2, "kidneys": 2,
+               "colon": 1, "liver": 1, "bone": 1, "other_organs": 1}
+# Then the user looks at the result and clicks where it is wrong, one mark at a time.
+REFINEMENT_MARKS = 20 - sum(MARK_COUNTS.values())
+# Where it is wrong the tissue is often thin (the abdominal wall): the user makes it opaque, so
+# that the brush sees the surface under the cursor and not the organ behind it.
+REFINEMENT_ALPHA = 0.95
 SIZE = 64  # camera image size in pixels; one pixel is one voxel
 
 
@@ -97,48 +108,68 @@ def _runs(line):
     return out
 
 
-def choose_marks(ct, masks):
-    """The simulated user's marks: per region, the lines with the longest runs of the
-    reference tissue (spread apart), alternating between the views; each mark is the centre
-    pixel of an orthographic camera whose image plane cuts the volume 2 voxels in front of
-    the run (a clipping plane; at the volume's side when the run starts there)."""
-    nx, ny, nz = ct.dims
+def _lines(target, view):
+    """(length, start, z, u) of the longest run of `target` on each line of a view, longest first."""
+    nz, ny, nx = target.shape
+    found = []
+    for z in range(1, nz - 1):
+        for u in range(1, (nx if view == "anterior" else ny) - 1):
+            runs = _runs(target[z, ::-1, u] if view == "anterior" else target[z, u, :])
+            if runs:
+                found.append((*max(runs), z, u))
+    found.sort(reverse=True)
+    return found
+
+
+def _pick(ct, masks, name, target, views, picked, alpha=0.6):
+    """A mark on one of the longest runs of `target` (part of the region's reference) seen in
+    `views`, away from the region's earlier marks in that view, whose brush sees only the
+    region's tissue under the region's transfer function at opacity `alpha`; None when no
+    such line is found."""
+    rid, band, colour = REGIONS[name]
+    tf_spec = band_tf(band, colour, alpha)
+    tf = tf_from_spec(tf_spec)
+    flat = masks[name].reshape(-1)
     spacing = float(np.asarray(ct.spacing)[0])
+    lines = sorted(((*line, view) for view in views for line in _lines(target, view)[:400]), reverse=True)
+    for length, start, z, u, view in lines:
+        if any(pv == view and abs(z - pz) + abs(u - pu) <= 12 for pv, pz, pu in picked[name]):
+            continue
+        mark = _mark(ct, rid, name, view, z, u, start, tf_spec, spacing)
+        # The user checks what the brush shows: what its rays see must be the tissue.
+        reps = []
+        for o, d in zip(*C.mark_rays(mark, ct, C.DEFAULTS["brush_radius_px"])):
+            seen = sinew.sample_ray(ct, tf, o, d)
+            reps += [seen["voxels"][i] for i in seen["representatives"]]
+        if reps and all(flat[v] for v in reps):
+            picked[name].append((view, z, u))
+            return mark
+    return None
+
+
+def choose_marks(ct, masks, params):
+    """The simulated user's marks: first MARK_COUNTS per region on the lines with the longest
+    runs of the reference tissue (spread apart), alternating between the views; then, for each
+    refinement mark, it classifies and marks the region with the most voxels shown in another
+    region's colour, on the longest run of those voxels. Each mark is the centre pixel of an
+    orthographic camera whose image plane cuts the volume 2 voxels in front of the run (a
+    clipping plane; at the volume's side when the run starts there)."""
+    views = list(DIRECTIONS)
+    picked = {name: [] for name in REGIONS}
     marks = []
     for name, count in MARK_COUNTS.items():
-        rid, band, colour = REGIONS[name]
-        mask = masks[name]  # (z, y, x)
-        candidates = {}
-        for view in DIRECTIONS:
-            found = []
-            for z in range(1, nz - 1):
-                for u in range(1, (nx if view == "anterior" else ny) - 1):
-                    line = mask[z, ::-1, u] if view == "anterior" else mask[z, u, :]
-                    runs = _runs(line)
-                    if runs:
-                        found.append((*max(runs), z, u))
-            found.sort(reverse=True)
-            candidates[view] = found
-        tf_spec = band_tf(band, colour)
-        tf = tf_from_spec(tf_spec)
-        flat = mask.reshape(-1)
-        picked = []
-        views = list(DIRECTIONS)
         for k in range(count):
-            view = views[k % 2]
-            for length, start, z, u in candidates[view][:400]:
-                if any(abs(z - pz) + abs(u - pu) <= 12 for pv, pz, pu, _ in picked if pv == view):
-                    continue
-                mark = _mark(ct, rid, name, view, z, u, start, tf_spec, spacing)
-                # The user checks what the brush shows: what its rays see must be the tissue.
-                reps = []
-                for o, d in zip(*C.mark_rays(mark, ct, C.DEFAULTS["brush_radius_px"])):
-                    seen = sinew.sample_ray(ct, tf, o, d)
-                    reps += [seen["voxels"][i] for i in seen["representatives"]]
-                if reps and all(flat[v] for v in reps):
-                    picked.append((view, z, u, start))
-                    marks.append(mark)
-                    break
+            mark = _pick(ct, masks, name, masks[name], [views[k % 2]], picked)
+            if mark is not None:
+                marks.append(mark)
+    for _ in range(REFINEMENT_MARKS):
+        labels = classify(ct, marks, params, "multiclass")
+        wrong = {name: masks[name] & (labels != REGIONS[name][0]) for name in REGIONS}
+        for name in sorted(wrong, key=lambda n: -int(wrong[n].sum())):
+            mark = _pick(ct, masks, name, wrong[name], views, picked, REFINEMENT_ALPHA)
+            if mark is not None:
+                marks.append(mark)
+                break
     return marks
 
 
@@ -184,17 +215,23 @@ def baseline(ct, marks):
     return np.array(ids, np.uint8)[nearest].reshape(hu.shape)
 
 
+def classify(ct, marks, params, mode):
+    """The label volume (z, y, x) of the marks under `params`."""
+    regions = [{"id": rid, "name": name} for name, (rid, _, _) in REGIONS.items()]
+    default_tf = tf_from_spec(band_tf(*REGIONS["skeletal_muscle"][1:]))
+    labels, _ = C.classify(ct, default_tf, regions, marks, dict(params, mode=mode), resolve_tf=tf_from_spec)
+    return labels
+
+
 def evaluate(data_dir=DEFAULT_DATA, params=None):
     """Dice per region for each method: {method: {region: dice}}, plus the marks used."""
     ct, masks = reference(data_dir)
-    marks = choose_marks(ct, masks)
-    regions = [{"id": rid, "name": name} for name, (rid, _, _) in REGIONS.items()]
+    p = dict(PARAMS)
+    p.update(params or {})
+    marks = choose_marks(ct, masks, p)
     results = {}
-    base = dict(PARAMS)
-    base.update(params or {})
-    default_tf = tf_from_spec(band_tf(*REGIONS["skeletal_muscle"][1:]))
     for mode in ("multiclass", "paper"):
-        labels, _ = C.classify(ct, default_tf, regions, marks, dict(base, mode=mode), resolve_tf=tf_from_spec)
+        labels = classify(ct, marks, p, mode)
         results[mode] = {name: dice(labels == REGIONS[name][0], masks[name]) for name in REPORTED}
     tf_only = baseline(ct, marks)
     results["transfer_function_only"] = {name: dice(tf_only == REGIONS[name][0], masks[name]) for name in REPORTED}
@@ -202,8 +239,10 @@ def evaluate(data_dir=DEFAULT_DATA, params=None):
 
 
 # Chosen on this CT: the soft-tissue range quantised to the 256 SRM levels (2 HU a level);
-# Q stays at its default (4096 and 256 were worse on balance).
-PARAMS = {"fill_unseeded": True, "value_range": [-200, 300]}
+# Q stays at its default (4096 and 256 were worse on balance). What no seed reaches at Q joins
+# a labeled neighbour in a coarser pass (Q = 128) where the SRM predicate allows it: flooding
+# it (fill_unseeded) gave abdominal-wall and diaphragm tissue to muscle (Dice 0.727, not 0.773).
+PARAMS = {"srm_coarse_q": 128, "value_range": [-200, 300]}
 REPORTED = ["skeletal_muscle", "subcutaneous_fat", "torso_fat", "kidneys", "colon", "liver", "bone"]
 
 
@@ -218,7 +257,8 @@ def main():
     for name in REPORTED:
         print(f"{name:<18}" + "".join(f"{results[m][name]:>24.3f}" for m in methods))
     for name, floor in FLOORS.items():
-        print(f"floor {name} >= {floor}: multiclass {'ok' if results['multiclass'][name] >= floor else 'FAILS'}")
+        verdicts = ", ".join(f"{m} {'ok' if results[m][name] >= floor else 'FAILS'}" for m in ("multiclass", "paper"))
+        print(f"floor {name} >= {floor}: {verdicts}")
 
 
 if __name__ == "__main__":

@@ -27,8 +27,6 @@ def test_subcutaneous_fat_floor(results, mode):
     assert results[0][mode]["subcutaneous_fat"] >= A.FLOORS["subcutaneous_fat"]
 
 
-@pytest.mark.xfail(strict=True, reason="seeded SRM floods skeletal muscle from neighbouring kidney/liver "
-                                       "seeds on this CT (measured Dice 0.65; see docs/benchmarks.md)")
 @pytest.mark.parametrize("mode", ["multiclass", "paper"])
 def test_skeletal_muscle_floor(results, mode):
     assert results[0][mode]["skeletal_muscle"] >= A.FLOORS["skeletal_muscle"]
