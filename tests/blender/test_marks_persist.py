@@ -183,6 +183,23 @@ def test_viewport_marks_round_trip_through_a_session_file(marked, tmp_path):
     assert again == voxels
 
 
+def test_classification_parameters_round_trip_through_a_session_file(marked, tmp_path):
+    """Every parameter of the Parameters panel is saved in the session and comes back."""
+    from sinew.blender.regions import CLASSIFICATION_KEYS
+    scene, _ = marked
+    changed = {"mode": "paper", "theta": 0.3, "sigma": 0.2, "srm_q": 512.0, "srm_coarse_q": 128.0,
+               "brush_radius_px": 5.0, "fill_unseeded": True}
+    assert set(changed) == set(CLASSIFICATION_KEYS)
+    for k, v in changed.items():
+        setattr(scene.sinew, k, v)
+    path = str(tmp_path / "p.json")
+    assert bpy.ops.sinew.save_session(filepath=path) == {"FINISHED"}
+    assert json.load(open(path))["classification"] == pytest.approx(changed)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.sinew.load_session(filepath=path) == {"FINISHED"}
+    assert {k: getattr(bpy.context.scene.sinew, k) for k in changed} == pytest.approx(changed)
+
+
 def test_labels_sit_on_the_ct_right_after_import(addon, small_ct):
     """A script that imports, marks and classifies at once (no view layer update between):
     the label object gets the CT's transform (its 0.001 scale), not a stale identity."""

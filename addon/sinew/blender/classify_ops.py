@@ -25,8 +25,7 @@ def scene_to_session(scene, ct_obj):
         "regions": [{"id": r.region_id, "name": r.name, "color": list(r.color), "opacity": r.opacity}
                     for r in s.regions],
         "marks": [regions.mark_to_session(m) for m in s.marks],
-        "classification": {"mode": s.mode, "theta": s.theta, "sigma": s.sigma, "srm_q": s.srm_q,
-                           "brush_radius_px": s.brush_radius_px, "fill_unseeded": s.fill_unseeded},
+        "classification": {key: getattr(s, key) for key in regions.CLASSIFICATION_KEYS},
     }
 
 
@@ -76,7 +75,7 @@ def apply_session_state(scene, session, ct_obj, volume):
         except SinewError:
             pass  # drawn at the origin; classifying will name the mark that sees nothing
     c = session.get("classification", {})
-    for key in ("mode", "theta", "sigma", "srm_q", "brush_radius_px", "fill_unseeded"):
+    for key in regions.CLASSIFICATION_KEYS:
         if key in c:
             setattr(s, key, c[key])
 

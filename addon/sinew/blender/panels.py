@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import materials
+from . import materials, regions
 
 
 def active_ct(context):
@@ -118,7 +118,7 @@ class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
 
     def draw(self, context):
         s = context.scene.sinew
-        for p in ("mode", "theta", "sigma", "srm_q", "brush_radius_px", "fill_unseeded"):
+        for p in regions.CLASSIFICATION_KEYS:
             self.layout.prop(s, p)
 
 

@@ -41,6 +41,10 @@ class SinewMark(bpy.types.PropertyGroup):
                                           description="Blender world point where the mark is drawn")
 
 
+# The classification parameters of the scene, as the session file's `classification` names them.
+CLASSIFICATION_KEYS = ("mode", "theta", "sigma", "srm_q", "srm_coarse_q", "brush_radius_px", "fill_unseeded")
+
+
 class SinewClassifySettings(bpy.types.PropertyGroup):
     regions: bpy.props.CollectionProperty(type=SinewRegion)
     active_region_index: bpy.props.IntProperty(name="Active region", default=2,
@@ -58,6 +62,10 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
                                    description="Statistical region merging: larger Q, finer regions")
     brush_radius_px: bpy.props.FloatProperty(name="Brush radius", default=3.0, min=0.0, max=50.0,
                                              subtype="PIXEL")
+    srm_coarse_q: bpy.props.FloatProperty(
+        name="Coarse Q", default=0.0, min=0.0, max=65536.0,
+        description="When above 0, a second merging pass at this coarser Q lets unclassified regions join "
+                    "a similar labeled neighbour (the rest stay unclassified); 128 suited an abdominal CT")
     fill_unseeded: bpy.props.BoolProperty(name="Fill unclassified", default=False,
                                               description="Give unseeded regions the most similar labeled neighbour")
     display: bpy.props.EnumProperty(name="Show", default="BOTH", items=[
