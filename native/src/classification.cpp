@@ -134,12 +134,9 @@ ClassificationResult Classification::run() {
   if (params_.coarse_q > 0) fine.fill_unseeded = false;
   RegionMergingResult srm = merging_->run(res.seeds, fine);
   if (params_.coarse_q > 0) {
-    std::vector<Seed> labeled;
-    for (std::size_t i = 0; i < srm.labels.size(); ++i)
-      if (srm.labels[i]) labeled.push_back({std::int64_t(i), srm.labels[i]});
     RegionMergingParams coarse = params_.merging;
     coarse.q = params_.coarse_q;
-    srm = merging_->run(labeled, coarse);
+    srm = merging_->run_from_labels(std::move(srm.labels), coarse);
   }
   res.seconds_merging = seconds_since(t0);
   res.srm_regions = srm.regions;

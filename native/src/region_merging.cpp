@@ -169,33 +169,43 @@ std::size_t RegionMerging::for_each_sorted_edge(std::uint32_t* buffer, std::size
 }
 
 RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const RegionMergingParams& p) const {
-  if (!(p.q > 0)) throw Error("region merging: Q must be positive");
-  RegionMergingResult res;
-  // Union-find: a root holds -size, others their parent. Means in 1/256 level fixed point.
-  // Filled in parallel: the first touch of this memory is a large part of the cost.
-  res.labels.resize(n_);
-  VoxelVector<std::int32_t> parent(n_);
-  VoxelVector<std::uint16_t> mean(2 * n_);
+  VoxelVector<std::uint8_t> labels(n_);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_, std::size_t(1) << 16), [&](const auto& r) {
-    for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      res.labels[i] = 0;
-      parent[i] = -1;
-      mean[2 * i] = std::uint16_t(value_[i] << 8);
-      mean[2 * i + 1] = std::uint16_t(gradient_[i] << 8);
-    }
+    std::fill(labels.begin() + r.begin(), labels.begin() + r.end(), std::uint8_t(0));
   });
   for (const Seed& s : seeds) {
     if (s.voxel < 0 || std::size_t(s.voxel) >= n_)
       throw Error("region merging: seed voxel " + std::to_string(s.voxel) + " lies outside the volume");
     if (s.region < 1 || s.region > 255)
       throw Error("region merging: seed region ids must lie in 1..255, got " + std::to_string(s.region));
-    auto& l = res.labels[s.voxel];
+    auto& l = labels[s.voxel];
     if (l != 0 && l != s.region)
       throw Error("region merging: voxel " + std::to_string(s.voxel) + " is seeded with regions " +
                   std::to_string(l) + " and " + std::to_string(s.region));
-    if (!nan_.empty() && nan_[s.voxel]) continue;
     l = std::uint8_t(s.region);
   }
+  return run_from_labels(std::move(labels), p);
+}
+
+RegionMergingResult RegionMerging::run_from_labels(VoxelVector<std::uint8_t> seed_labels, const RegionMergingParams& p) const {
+  if (!(p.q > 0)) throw Error("region merging: Q must be positive");
+  if (seed_labels.size() != n_)
+    throw Error("region merging: " + std::to_string(seed_labels.size()) + " seed labels for " + std::to_string(n_) +
+                " voxels");
+  RegionMergingResult res;
+  res.labels = std::move(seed_labels);
+  // Union-find: a root holds -size, others their parent. Means in 1/256 level fixed point.
+  // Filled in parallel: the first touch of this memory is a large part of the cost.
+  VoxelVector<std::int32_t> parent(n_);
+  VoxelVector<std::uint16_t> mean(2 * n_);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_, std::size_t(1) << 16), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      if (!nan_.empty() && nan_[i]) res.labels[i] = 0;  // NaN voxels are never seeds
+      parent[i] = -1;
+      mean[2 * i] = std::uint16_t(value_[i] << 8);
+      mean[2 * i + 1] = std::uint16_t(gradient_[i] << 8);
+    }
+  });
   // The buffer holds at least one slice's edges (the unit of the parallel bucket sort).
   const std::size_t cap = std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, std::size_t(3 * dims_[0] * dims_[1]));
   VoxelVector<std::uint32_t> buffer(cap);  // uninitialised: written before read

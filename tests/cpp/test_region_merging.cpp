@@ -112,6 +112,26 @@ TEST(RegionMerging, SmallEdgeBufferGivesTheSameLabels) {
   EXPECT_GT(double(right) / v.voxel_count(), 0.9);
 }
 
+TEST(RegionMerging, SeedLabelVolumeActsAsItsSeeds) {
+  Volume v({20, 16, 12});
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0, 8);
+  for (std::size_t i = 0; i < v.voxel_count(); ++i) v.values[i] = (i % 20 < 9 ? 60.0f : 160.0f) + noise(rng);
+  v.values[v.index(5, 5, 5)] = std::numeric_limits<float>::quiet_NaN();
+  const RegionMerging rm(v, 0, 255);
+  const std::vector<Seed> seeds{{std::int64_t(v.index(2, 8, 6)), 1}, {std::int64_t(v.index(17, 8, 6)), 2},
+                                {std::int64_t(v.index(5, 5, 5)), 1}};  // a seed on the NaN voxel is dropped
+  VoxelVector<std::uint8_t> labels(v.voxel_count(), 0);
+  for (const Seed& s : seeds) labels[s.voxel] = std::uint8_t(s.region);
+  RegionMergingParams p;
+  p.q = 32;
+  const auto a = rm.run(seeds, p), b = rm.run_from_labels(labels, p);
+  EXPECT_EQ(a.labels, b.labels);
+  EXPECT_EQ(b.labels[v.index(5, 5, 5)], 0);
+  EXPECT_GT(std::count(b.labels.begin(), b.labels.end(), 2), 100);
+  EXPECT_THROW(rm.run_from_labels(VoxelVector<std::uint8_t>(7, 0), p), Error);  // not one label per voxel
+}
+
 TEST(RegionMerging, NaNVoxelsStayUnclassified) {
   Volume v = slabs({10}, 8);
   v.values[v.index(3, 1, 1)] = std::numeric_limits<float>::quiet_NaN();

@@ -25,7 +25,7 @@ struct ClassificationParams {
   // When > 0, a second merging pass at this smaller (coarser) Q, seeded with every voxel the
   // first pass labeled: regions still unseeded join a labeled neighbour only where the SRM
   // predicate holds at the coarser scale, not by the flood of fill_unseeded (which then
-  // applies to this pass only). Costs a second merging run and 16 bytes per labeled voxel.
+  // applies to this pass only). Costs a second merging run.
   double coarse_q = 0;
 };
 

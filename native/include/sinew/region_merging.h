@@ -47,6 +47,8 @@ class RegionMerging {
   RegionMerging(const Volume& volume, float value_low = 0, float value_high = 0);
 
   RegionMergingResult run(const std::vector<Seed>& seeds, const RegionMergingParams& params = {}) const;
+  // Seeds as a label volume (one id per voxel, 0: no seed), e.g. a previous run's labels.
+  RegionMergingResult run_from_labels(VoxelVector<std::uint8_t> seed_labels, const RegionMergingParams& params = {}) const;
 
   const VoxelVector<std::uint8_t>& value_channel() const { return value_; }
   const VoxelVector<std::uint8_t>& gradient_channel() const { return gradient_; }
