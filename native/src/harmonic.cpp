@@ -101,10 +101,15 @@ class KdTree {
     const int d = D > 0 ? D : d_;
     const Node& nd = nodes_[node];
     if (nd.left < 0) {
+      double dist[kLeaf];  // the leaf's distances first, in a loop the compiler vectorises
       for (int i = nd.begin; i < nd.end; ++i) {
         const double* x = &data_[std::size_t(i) * d];
         double d2 = 0;
         for (int a = 0; a < d; ++a) d2 += (q[a] - x[a]) * (q[a] - x[a]);
+        dist[i - nd.begin] = d2;
+      }
+      for (int i = nd.begin; i < nd.end; ++i) {
+        const double d2 = dist[i - nd.begin];
         if ((best.count == best.k && !(d2 < best.dist[best.k - 1])) || i == self) continue;
         int at = best.count < best.k ? best.count++ : best.k - 1;
         for (; at > 0 && d2 < best.dist[at - 1]; --at) best.dist[at] = best.dist[at - 1], best.index[at] = best.index[at - 1];
