@@ -38,4 +38,25 @@ def test_import_demo_and_show_the_sinew_tab():
     assert hasattr(bpy.types, "SINEW_PT_volume")
 
 
+def test_ctrl_z_takes_an_import_back():
+    """Importing is one undo step, as File > Import makes it: Ctrl+Z removes the CT object and
+    its volume and Ctrl+Shift+Z brings them back."""
+    window, area, region = uitest.view3d()
+    before = {o.name for o in bpy.data.objects}
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.ops.ed.undo_push(message="before the import")  # the first test's edits pushed none
+        # undo=True: the undo step a user's invocation pushes (scripts push none by default).
+        assert bpy.ops.sinew.import_ct("EXEC_DEFAULT", True, filepath=uitest.DEMO_CT, preset="ct_muscle") == {"FINISHED"}
+    added = {o.name for o in bpy.data.objects} - before
+    assert len(added) == 1 and bpy.data.objects[added.pop()].sinew_ct.is_ct
+    yield 0.5
+    yield from uitest.key(window, region, "Z", ctrl=True)
+    yield 0.5
+    assert {o.name for o in bpy.data.objects} == before
+    yield from uitest.key(window, region, "Z", ctrl=True, shift=True)
+    yield 0.5
+    cts = [o for o in bpy.data.objects if o.name not in before]
+    assert len(cts) == 1 and cts[0].sinew_ct.is_ct and cts[0].type == "VOLUME"
+
+
 uitest.run(globals())
