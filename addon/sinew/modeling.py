@@ -160,6 +160,83 @@ def read_fibers_json(path):
             for m in doc["muscles"]]
 
 
+def collision_message(pen, region_names):
+    """The penetration check's message with the regions it ran into named (ids -1: outside the
+    volume, 0: unclassified), so the user reads "bone" rather than an id."""
+    def name(i):
+        return "outside the volume" if i < 0 else region_names.get(i, "unclassified" if i == 0 else f"region {i}")
+
+    hit = sorted({name(i) for i in pen.hit_labels})
+    return f"{pen.message}: it runs into {', '.join(hit)}"
+
+
+def _model_entry(entry, index, ct, labels, regions):
+    """One ``muscles`` entry: shape, fibers and (with labels) the penetration check.
+    Returns (fiber bundle, report item); on_collision "error" raises the named collision."""
+    spec = build_muscle(entry, index, ct, regions)
+    shape = _native.build_shape(spec)
+    _native.check_inside_volume(spec.name, shape, ct)
+    fibers = _native.build_fibers(spec, shape)
+    item = {
+        "name": spec.name,
+        "fiber_count": fibers.fiber_count,
+        "stations": fibers.stations,
+        "axis_length_mm": float(np.sum(np.linalg.norm(np.diff(shape.axis, axis=0), axis=1))),
+        "mean_half_width_mm": float(np.mean(shape.half_width)),
+        "tendon_fraction": float(np.mean(fibers.tendon)),
+    }
+    if labels is not None:
+        allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions,
+                              f"muscles[{index}] '{spec.name}' allowed_regions")
+        pen = _native.check_muscle_penetration(spec, shape, labels, allowed)
+        item["penetration"] = {"ok": pen.ok, "colliding_stations": list(pen.colliding_stations),
+                               "hit_labels": list(pen.hit_labels), "message": pen.message}
+        on_collision = entry.get("on_collision", "report")
+        if on_collision not in ("report", "error"):
+            raise SinewError(f"muscles[{index}]: on_collision must be 'report' or 'error'")
+        if not pen.ok and on_collision == "error":
+            raise SinewError(collision_message(pen, {i: n for n, i in regions.items()}))
+    return fibers, item
+
+
+def _volume_settings(vol):
+    if not isinstance(vol, dict) or set(vol) - _VOLUME_KEYS:
+        raise SinewError(f"'muscle_volume' must be an object with keys among {sorted(_VOLUME_KEYS)}")
+    return vol
+
+
+def _voxelize(bundles, ct, vol):
+    dims, A = _native.upsampled_space(ct, int(vol.get("upsample", 1)))
+    mv = _native.voxelize_fibers(bundles, dims, A, float(vol.get("line_width_voxels", 7.0)),
+                                 float(vol.get("sigma_voxels", 0.0)), int(vol.get("threads", 0)))
+    return mv, dims, A
+
+
+def _volume_report(mv, dims, A):
+    return {
+        "dims": list(dims),
+        "voxel_size": [float(x) for x in np.linalg.norm(np.asarray(A)[:3, :3], axis=0)],
+        "active_voxels": int(mv.active_voxels),
+        "tendon_voxels": int(mv.tendon_voxels),
+        "bytes": int(mv.memory_bytes),
+    }
+
+
+def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volume=None):
+    """One muscle, as the add-on builds it after each edit: ``entry`` is a ``muscles`` entry
+    (see model_session_muscles), ``regions`` maps names to ids. A collision with the label
+    volume raises SinewError naming the station and the regions hit, before anything is
+    written; otherwise ``vdb_path`` gets the muscle, tendon and fiber_direction grids only
+    (the CT and labels are shown by their own objects). Returns {"muscle": report item,
+    "muscle_volume": dims, voxel_size, active_voxels, tendon_voxels, bytes}."""
+    vol = _volume_settings({} if muscle_volume is None else muscle_volume)
+    fibers, item = _model_entry({**entry, "on_collision": "error"}, 0, ct_volume, label_volume, regions)
+    mv, dims, A = _voxelize([fibers], ct_volume, vol)
+    _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0],
+                             {"source_ct": ct_volume.source})
+    return {"muscle": item, "muscle_volume": _volume_report(mv, dims, A)}
+
+
 def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
     """Runs the session's ``muscles`` stage and returns its part of report.json.
 
@@ -199,48 +276,22 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
     for r in session.get("regions", []):
         if isinstance(r, dict) and "id" in r and "name" in r:
             regions[str(r["name"])] = int(r["id"])
-    vol = session.get("muscle_volume", {})
-    if not isinstance(vol, dict) or set(vol) - _VOLUME_KEYS:
-        raise SinewError(f"'muscle_volume' must be an object with keys among {sorted(_VOLUME_KEYS)}")
+    vol = _volume_settings(session.get("muscle_volume", {}))
 
     names = set()
     bundles = []
     t0 = time.perf_counter()
     for index, entry in enumerate(entries):
-        spec = build_muscle(entry, index, ct_volume, regions)
-        if spec.name in names:
-            raise SinewError(f"muscles[{index}]: the name '{spec.name}' is used twice")
-        names.add(spec.name)
-        shape = _native.build_shape(spec)
-        _native.check_inside_volume(spec.name, shape, ct_volume)
-        fibers = _native.build_fibers(spec, shape)
-        item = {
-            "name": spec.name,
-            "fiber_count": fibers.fiber_count,
-            "stations": fibers.stations,
-            "axis_length_mm": float(np.sum(np.linalg.norm(np.diff(shape.axis, axis=0), axis=1))),
-            "mean_half_width_mm": float(np.mean(shape.half_width)),
-            "tendon_fraction": float(np.mean(fibers.tendon)),
-        }
-        if label_volume is not None:
-            allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions,
-                                  f"muscles[{index}] '{spec.name}' allowed_regions")
-            pen = _native.check_muscle_penetration(spec, shape, label_volume, allowed)
-            item["penetration"] = {"ok": pen.ok, "colliding_stations": list(pen.colliding_stations),
-                                   "hit_labels": list(pen.hit_labels), "message": pen.message}
-            on_collision = entry.get("on_collision", "report")
-            if on_collision not in ("report", "error"):
-                raise SinewError(f"muscles[{index}]: on_collision must be 'report' or 'error'")
-            if not pen.ok and on_collision == "error":
-                raise SinewError(pen.message)
+        fibers, item = _model_entry(entry, index, ct_volume, label_volume, regions)
+        if fibers.name in names:
+            raise SinewError(f"muscles[{index}]: the name '{fibers.name}' is used twice")
+        names.add(fibers.name)
         report["muscles"].append(item)
         bundles.append(fibers)
     report["timings_s"]["fibers"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    dims, A = _native.upsampled_space(ct_volume, int(vol.get("upsample", 1)))
-    mv = _native.voxelize_fibers(bundles, dims, A, float(vol.get("line_width_voxels", 7.0)),
-                                 float(vol.get("sigma_voxels", 0.0)), int(vol.get("threads", 0)))
+    mv, dims, A = _voxelize(bundles, ct_volume, vol)
     report["timings_s"]["voxelize"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -252,13 +303,7 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
     fibers_path = os.path.join(out_dir, "fibers.json")
     write_fibers_json(fibers_path, bundles)
     report["timings_s"]["write"] = time.perf_counter() - t0
-    report["muscle_volume"] = {
-        "dims": list(dims),
-        "voxel_size": [float(x) for x in np.linalg.norm(np.asarray(A)[:3, :3], axis=0)],
-        "active_voxels": int(mv.active_voxels),
-        "tendon_voxels": int(mv.tendon_voxels),
-        "bytes": int(mv.memory_bytes),
-    }
+    report["muscle_volume"] = _volume_report(mv, dims, A)
     report["files"] = {"vdb": vdb_path, "fibers": fibers_path}
     report["timings_s"]["total"] = time.perf_counter() - t_start
     return report

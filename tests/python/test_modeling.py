@@ -202,3 +202,39 @@ def test_demo_muscle_session(ct, tmp_path):
         # Strokes run from the knee down: the rear tendon (Achilles) is the distal fifth.
         assert pts[:, -1, 2].max() < pts[:, 0, 2].min()
         assert tendon[:, -1].all() and not tendon[:, :100].any()
+
+
+def test_model_muscle_writes_only_muscle_grids_and_refuses_a_collision_naming_it(ct, tmp_path):
+    # Muscle everywhere but bone in front of y = 290 mm (the soleus lies at y = 313).
+    A = np.asarray(ct.index_to_world)
+    y = A[1, 1] * np.arange(ct.dims[1]) + A[1, 3]
+    lab = np.full(ct.values.shape, 2.0, np.float32)
+    lab[:, y < 290.0, :] = 3.0
+    labels = sinew.Volume(lab, ct.index_to_world)
+    regions = {"skin": 1, "muscle": 2, "bone": 3}
+    entry = session()["muscles"][0]
+    path = str(tmp_path / "soleus.vdb")
+    result = modeling.model_muscle(entry, ct, labels, regions, path)
+    assert result["muscle"]["penetration"]["ok"]
+    assert result["muscle_volume"]["active_voxels"] > 0
+    muscle = sinew.read_vdb(path, "muscle")
+    assert muscle.values.max() == pytest.approx(1.0, abs=1e-3)
+    with pytest.raises(sinew.SinewError):
+        sinew.read_vdb(path, "ct")  # the CT is the CT object's, not written again per muscle
+    before = os.path.getmtime(path)
+    # 45 mm anteriorly the muscle crosses the tibia: refused, named, and nothing written.
+    with pytest.raises(sinew.SinewError, match=r"station \d+.*runs into .*bone"):
+        modeling.model_muscle({**entry, "translate": [0.0, -45.0, 0.0]}, ct, labels, regions, path)
+    assert os.path.getmtime(path) == before
+    with pytest.raises(sinew.SinewError, match="muscle_volume"):
+        modeling.model_muscle(entry, ct, labels, regions, path, {"upsampel": 2})
+
+
+def test_collision_message_names_regions_outside_and_unclassified():
+    class Pen:
+        message = "muscle 'm' leaves its allowed regions at 3 station(s)"
+        hit_labels = [3, -1, 0, 3, 9]
+
+    msg = modeling.collision_message(Pen(), {3: "bone"})
+    assert msg.endswith(": it runs into bone, outside the volume, region 9, unclassified")
+
