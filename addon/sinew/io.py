@@ -11,6 +11,7 @@ from ._native import SinewError
 from .transfer import SpecError
 
 CT_GRID = "ct"
+LABEL_GRID = "label"
 
 
 def resolve_path(path, base_dir):
@@ -39,15 +40,16 @@ def load_volume(spec, base_dir, field="volume"):
 _volume_cache = {}
 
 
-def cached_volume(path):
-    """The volume at `path`, read once per file version: re-classifying after a click must
-    not re-read the CT."""
+def cached_volume(path, grid=None):
+    """The volume at `path` (a VDB's `grid` when named), read once per file version:
+    re-classifying after a click must not re-read the CT. One volume per grid name is kept,
+    so the CT and the label volume a muscle is checked against do not evict each other."""
     key = (os.path.abspath(path), os.stat(path).st_mtime_ns)
-    vol = _volume_cache.get(key)
-    if vol is None:
-        _volume_cache.clear()  # one CT at a time is what a session works on
-        vol = _volume_cache[key] = _native.read_volume(path)
-    return vol
+    hit = _volume_cache.get(grid)
+    if hit is None or hit[0] != key:
+        vol = _native.read_vdb(path, grid) if grid else _native.read_volume(path)
+        hit = _volume_cache[grid] = (key, vol)
+    return hit[1]
 
 
 def _metadata(volume, **extra):
@@ -81,7 +83,9 @@ def region_grid(region_id):
 
 def write_region_masks_vdb(path, labels, region_ids, metadata):
     """One 0/1 grid per region (`region_<id>`) of a label volume, for renderers: a single
-    id grid would be interpolated into the ids between two regions at every boundary."""
+    id grid would be interpolated into the ids between two regions at every boundary.
+    The ids themselves follow as grid `label` (last, unclassified inactive), for the muscle
+    modeling that reads the classification back (``cached_volume(path, LABEL_GRID)``)."""
     ids = np.rint(labels.values).astype(np.int32)
     present = set(np.unique(ids).tolist())
     # A region without voxels gets no grid (its Attribute node reads 0, which is right).
@@ -89,7 +93,7 @@ def write_region_masks_vdb(path, labels, region_ids, metadata):
               0.0, True) for i in region_ids if i in present]
     if not masks:
         raise SinewError("the classification labeled no voxel")
-    _native.write_vdb(path, masks, metadata)
+    _native.write_vdb(path, masks + [(LABEL_GRID, labels, 0.0, False)], metadata)
 
 
 def write_json(path, obj):

@@ -238,3 +238,21 @@ def test_collision_message_names_regions_outside_and_unclassified():
     msg = modeling.collision_message(Pen(), {3: "bone"})
     assert msg.endswith(": it runs into bone, outside the volume, region 9, unclassified")
 
+
+def test_region_masks_vdb_carries_the_label_grid(tmp_path):
+    from sinew import io
+
+    ids = np.zeros((6, 5, 4), np.float32)
+    ids[1:4, 1:3, 1:3] = 2
+    ids[4, 3, 2] = 5
+    A = np.eye(4)
+    A[:3, 3] = [10, 20, 30]
+    path = str(tmp_path / "labels.vdb")
+    io.write_region_masks_vdb(path, sinew.Volume(ids, A, ""), [2, 5], {})
+    back = io.cached_volume(path, io.LABEL_GRID)
+    assert io.cached_volume(path, io.LABEL_GRID) is back  # read once per file version
+    # Unclassified voxels are inactive: the grid covers the classified box, same world places.
+    assert list(back.dims) == [2, 3, 4]
+    np.testing.assert_allclose(np.asarray(back.index_to_world)[:3, 3], [11, 21, 31])
+    np.testing.assert_array_equal(back.values, ids[1:5, 1:4, 1:3])
+    assert sinew.read_vdb(path, "region_2").values.sum() == 12  # the masks are still there
