@@ -4,6 +4,7 @@ import sys
 
 import bpy
 import pytest
+from mathutils import Vector
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
@@ -43,3 +44,66 @@ def small_ct(tmp_path):
     path = str(tmp_path / "phantom.nrrd")
     sinew.write_nrrd(path, sinew.Volume(hu, A, "HU"))
     return path
+
+
+# Fat (-100 HU) shown, everything else clear: window [-1024, 1500].
+FAT_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
+          "stops": [[0.0, 0, 0, 0, 0], [0.30, 1, 0.9, 0.4, 0], [0.35, 1, 0.9, 0.4, 0.3],
+                    [0.39, 1, 0.9, 0.4, 0.3], [0.41, 1, 0.9, 0.4, 0]]}
+# Air (-1024 HU) faintly blue, tissue clear.
+AIR_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
+          "stops": [[0.0, 0.2, 0.4, 1, 0.05], [0.05, 0.2, 0.4, 1, 0.05], [0.1, 0, 0, 0, 0]]}
+
+
+def camera(name, location, look_at):
+    cam = bpy.data.objects.new(name, bpy.data.cameras.new(name))
+    cam.location = location
+    direction = Vector(look_at) - Vector(location)
+    cam.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+    bpy.context.scene.collection.objects.link(cam)
+    bpy.context.view_layer.update()
+    return cam
+
+
+def pixel_of(scene, cam, world_point):
+    from bpy_extras.object_utils import world_to_camera_view
+
+    co = world_to_camera_view(scene, cam, Vector(world_point))
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    return (co.x * w, (1 - co.y) * h)  # y down from the top-left
+
+
+def region_id(scene, name):
+    return next(r.region_id for r in scene.sinew.regions if r.name == name)
+
+
+@pytest.fixture
+def scene_with_ct(addon, small_ct):
+    """The phantom imported, 200x200 renders, and a camera "front" looking at it along +y."""
+    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_muscle")
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 200
+    ct = bpy.context.active_object
+    # The phantom's axis runs along z through (120, 215) mm; 60 mm tall from z = 300.
+    cam = camera("front", (0.120, 0.100, 0.330), (0.120, 0.215, 0.330))
+    return scene, ct, cam
+
+
+def mark_phantom(scene, ct, cam):
+    """Seven marks on the phantom from the front camera: bone in the middle, muscle 7 mm off
+    the axis (x) at mid height under the muscle preset; then fat 11.5 mm off the axis under a
+    ramp edited to show fat (the paper's refinement), and air 17 mm off under one showing air."""
+    from sinew.blender import materials
+
+    def mark(name, dx):
+        px = pixel_of(scene, cam, ((120 + dx) * 1e-3, 0.215, 0.330))
+        assert bpy.ops.sinew.add_mark(camera=cam.name, pixel=px, region_id=region_id(scene, name)) == {"FINISHED"}
+
+    for name, dx in (("bone", 0.0), ("muscle", 7.0), ("muscle", -7.0)):
+        mark(name, dx)
+    materials.set_transfer_function(ct.active_material, FAT_TF)
+    for dx in (11.5, -11.5):
+        mark("fat", dx)
+    materials.set_transfer_function(ct.active_material, AIR_TF)
+    for dx in (17.0, -17.0):
+        mark("air", dx)

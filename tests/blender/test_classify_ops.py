@@ -4,70 +4,14 @@ import json
 import bpy
 import numpy as np
 import pytest
-from mathutils import Vector
+from conftest import mark_phantom, pixel_of, region_id
 
 import sinew
-from sinew.blender import materials
-
-# Fat (-100 HU) shown, everything else clear: window [-1024, 1500].
-FAT_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
-          "stops": [[0.0, 0, 0, 0, 0], [0.30, 1, 0.9, 0.4, 0], [0.35, 1, 0.9, 0.4, 0.3],
-                    [0.39, 1, 0.9, 0.4, 0.3], [0.41, 1, 0.9, 0.4, 0]]}
-# Air (-1024 HU) faintly blue, tissue clear.
-AIR_TF = {"window": [-1024.0, 1500.0], "interpolation": "LINEAR",
-          "stops": [[0.0, 0.2, 0.4, 1, 0.05], [0.05, 0.2, 0.4, 1, 0.05], [0.1, 0, 0, 0, 0]]}
-
-
-def _camera(name, location, look_at):
-    cam = bpy.data.objects.new(name, bpy.data.cameras.new(name))
-    cam.location = location
-    direction = Vector(look_at) - Vector(location)
-    cam.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
-    bpy.context.scene.collection.objects.link(cam)
-    bpy.context.view_layer.update()
-    return cam
-
-
-def _pixel_of(scene, cam, world_point):
-    from bpy_extras.object_utils import world_to_camera_view
-
-    co = world_to_camera_view(scene, cam, Vector(world_point))
-    w, h = scene.render.resolution_x, scene.render.resolution_y
-    return (co.x * w, (1 - co.y) * h)  # y down from the top-left
-
-
-@pytest.fixture
-def scene_with_ct(addon, small_ct):
-    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_muscle")
-    scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = 200
-    ct = bpy.context.active_object
-    # The phantom's axis runs along z through (120, 215) mm; 60 mm tall from z = 300.
-    cam = _camera("front", (0.120, 0.100, 0.330), (0.120, 0.215, 0.330))
-    return scene, ct, cam
-
-
-def region_id(scene, name):
-    return next(r.region_id for r in scene.sinew.regions if r.name == name)
-
 
 def test_marks_classify_and_show_labels(scene_with_ct):
     scene, ct, cam = scene_with_ct
     ids = {n: region_id(scene, n) for n in ("air", "fat", "muscle", "bone")}
-    # Bone in the middle, muscle 7 mm off the axis (x), at mid height, under the muscle preset;
-    # then fat 11.5 mm off the axis under a ramp edited to show fat (the paper's refinement).
-    def mark(name, dx):
-        px = _pixel_of(scene, cam, ((120 + dx) * 1e-3, 0.215, 0.330))
-        assert bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=ids[name]) == {"FINISHED"}
-
-    for name, dx in (("bone", 0.0), ("muscle", 7.0), ("muscle", -7.0)):
-        mark(name, dx)
-    materials.set_transfer_function(ct.active_material, FAT_TF)
-    for dx in (11.5, -11.5):
-        mark("fat", dx)
-    materials.set_transfer_function(ct.active_material, AIR_TF)
-    for dx in (17.0, -17.0):
-        mark("air", dx)
+    mark_phantom(scene, ct, cam)
     assert len(scene.sinew.marks) == 7
     mark = scene.sinew.marks[0]
     assert json.loads(mark.camera_json)["type"] == "PERSP"
@@ -99,7 +43,7 @@ def test_classify_without_marks_or_with_one_region_is_reported(scene_with_ct):
     scene, ct, cam = scene_with_ct
     with pytest.raises(RuntimeError, match="no marks"):
         bpy.ops.sinew.classify()
-    px = _pixel_of(scene, cam, (0.120, 0.215, 0.330))
+    px = pixel_of(scene, cam, (0.120, 0.215, 0.330))
     bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=region_id(scene, "bone"))
     before = set(bpy.data.objects.keys())
     with pytest.raises(RuntimeError, match="Sinew: cannot classify"):
@@ -116,7 +60,7 @@ def test_mark_that_misses_is_refused(scene_with_ct):
 
 def test_session_round_trip(scene_with_ct, tmp_path):
     scene, ct, cam = scene_with_ct
-    px = _pixel_of(scene, cam, (0.120, 0.215, 0.330))
+    px = pixel_of(scene, cam, (0.120, 0.215, 0.330))
     bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=region_id(scene, "bone"))
     bpy.ops.sinew.region_add(name="tendon", color=(1, 1, 1))
     path = str(tmp_path / "s.json")

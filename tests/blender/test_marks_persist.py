@@ -5,26 +5,21 @@ import os
 
 import bpy
 import pytest
+from conftest import AIR_TF, FAT_TF, pixel_of, region_id
 from mathutils import Vector
 
 from sinew.blender import marks as marks_mod
 from sinew.blender import materials
 
-from test_classify_ops import AIR_TF, FAT_TF, _camera, _pixel_of, region_id
-
 
 @pytest.fixture
-def marked(addon, small_ct):
+def marked(scene_with_ct):
     """The phantom with marks of bone, muscle, fat and air (camera marks under three
     transfer functions, one mark of explicit rays), classified once."""
-    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_muscle")
-    scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = 200
-    ct = bpy.context.active_object
-    cam = _camera("front", (0.120, 0.100, 0.330), (0.120, 0.215, 0.330))
+    scene, ct, cam = scene_with_ct
 
     def mark(name, dx):
-        px = _pixel_of(scene, cam, ((120 + dx) * 1e-3, 0.215, 0.330))
+        px = pixel_of(scene, cam, ((120 + dx) * 1e-3, 0.215, 0.330))
         assert bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=region_id(scene, name)) == {"FINISHED"}
 
     mark("bone", 0.0)
