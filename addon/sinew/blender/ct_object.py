@@ -23,6 +23,14 @@ def cache_dir():
     return d
 
 
+def load_grids(data, path):
+    """Points Volume data at `path` and reads its grids again: Blender keeps the grids of a
+    file rewritten under the same name unless they are unloaded first."""
+    data.grids.unload()
+    data.filepath = path
+    data.grids.load()
+
+
 def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
     """Writes the Cycles VDB cache of `volume` and links a Volume object shaded by `tf_spec`."""
     vdb = os.path.join(cache_dir(), f"{name}.vdb")

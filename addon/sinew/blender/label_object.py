@@ -5,7 +5,7 @@ import os
 
 import bpy
 
-from .. import io
+from .. import SinewError, io
 from . import ct_object, materials
 
 
@@ -80,6 +80,23 @@ def update_label_colours(scene):
             set_label_colours(mat, regions, obj["sinew_voxel_size"])
 
 
+def find_labels(scene, ct_obj):
+    return next((o for o in scene.objects if o.get("sinew_labels") == ct_obj.name), None)
+
+
+def label_volume(scene, ct_obj):
+    """The classification's label volume (region ids, world mm) read back from the label
+    object's cache; SinewError when the CT has not been classified (again since the cache
+    gained its `label` grid)."""
+    obj = find_labels(scene, ct_obj)
+    if obj is None:
+        raise SinewError(f"classify {ct_obj.name} first: muscles are modeled against its label volume")
+    try:
+        return io.cached_volume(bpy.path.abspath(obj.data.filepath), io.LABEL_GRID)
+    except (SinewError, OSError) as e:
+        raise SinewError(f"cannot read the label volume ({e}): classify {ct_obj.name} again") from None
+
+
 def show_labels(context, ct_obj, label_volume, region_names):
     """Writes the label volume's region grids to the cache and shows them beside the CT
     (replacing an earlier result)."""
@@ -88,7 +105,7 @@ def show_labels(context, ct_obj, label_volume, region_names):
     path = os.path.join(ct_object.cache_dir(), f"{ct_obj.name}_labels.vdb")
     io.write_region_masks_vdb(path, label_volume, [r.region_id for r in regions],
                               {"generator": "sinew", "regions": region_names})
-    obj = next((o for o in scene.objects if o.get("sinew_labels") == ct_obj.name), None)
+    obj = find_labels(scene, ct_obj)
     if obj is None:
         name = f"{ct_obj.name} labels"
         data = bpy.data.volumes.new(name)
@@ -101,8 +118,6 @@ def show_labels(context, ct_obj, label_volume, region_names):
         mat.use_nodes = True
         data.materials.append(mat)
         scene.collection.objects.link(obj)
-    obj.data.grids.unload()  # the file may have been rewritten under the same name
-    obj.data.filepath = path
-    obj.data.grids.load()
+    ct_object.load_grids(obj.data, path)
     build_label_material(obj.active_material, regions, obj["sinew_voxel_size"])
     return obj

@@ -4,7 +4,7 @@ along the fibers (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of line illuminat
 import bpy
 
 from . import materials
-from .ct_object import MM_TO_M
+from .ct_object import MM_TO_M, load_grids
 
 MUSCLE_RED = (0.75, 0.10, 0.08, 1.0)
 TENDON_WHITE = (0.95, 0.93, 0.88, 1.0)
@@ -22,6 +22,17 @@ def add_muscle_object(context, vdb_path, voxel_size_mm, name="Muscles"):
     obj["sinew_muscles"] = True
     data.materials.append(_material(f"{name} fibers", voxel_size_mm * MM_TO_M))
     context.scene.collection.objects.link(obj)
+    return obj
+
+
+def show_muscle(context, obj, vdb_path, voxel_size_mm, name, ct_obj):
+    """The muscle Volume object showing `vdb_path`: `obj` with its grids read again, or a new
+    object placed with the CT (its grids are in the CT's millimetres) when obj is None."""
+    if obj is None or obj.name not in context.scene.objects:
+        obj = add_muscle_object(context, vdb_path, voxel_size_mm, name)
+        obj.matrix_world = ct_obj.matrix_world
+    else:
+        load_grids(obj.data, vdb_path)
     return obj
 
 
