@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import materials, regions
+from . import materials, properties, regions
 
 
 def active_ct(context):
@@ -14,6 +14,21 @@ def find_ct(context):
     """The active CT volume, else the first one in the scene."""
     return active_ct(context) or next(
         (o for o in context.scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct), None)
+
+
+def slicing_plane(context):
+    """The slicing plane being worked on: the active object, the plane of the active contour,
+    a selected plane, else the scene's only one."""
+    def plane(o):
+        return o if o is not None and o.sinew_muscle.is_slicing_plane else None
+
+    obj = context.active_object
+    found = plane(obj) or (plane(obj.parent) if obj is not None else None)
+    found = found or next((o for o in context.selected_objects if plane(o)), None)
+    if found is None:
+        planes = [o for o in context.scene.objects if plane(o)]
+        found = planes[0] if len(planes) == 1 else None
+    return found
 
 
 class SidebarPanel:
@@ -122,6 +137,31 @@ class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
             self.layout.prop(s, p)
 
 
-CLASSES = (SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters)
+class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
+    bl_idname = "SINEW_PT_model"
+    bl_label = "Model"
+
+    def draw(self, context):
+        layout = self.layout
+        if find_ct(context) is None:
+            layout.label(text="Import and classify a CT volume first")
+            return
+        layout.operator("sinew.add_slicing_plane", icon="MESH_PLANE")
+        obj = slicing_plane(context)
+        if obj is None:
+            layout.label(text="Put the 3D cursor in a muscle, then add a plane")
+            return
+        s = obj.sinew_muscle
+        layout.label(text=obj.name, icon="MESH_PLANE")
+        layout.prop(s, "muscle_name")
+        layout.prop(s, "control_points")
+        layout.operator("sinew.contours_from_strokes", icon="CURVE_NCURVE")
+        col = layout.column(align=True)
+        for key in properties.MUSCLE_KEYS:
+            col.prop(s, key)
+        layout.operator("sinew.build_muscle", icon="PLAY")
+
+
+CLASSES = (SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters, SINEW_PT_model)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

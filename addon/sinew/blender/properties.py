@@ -33,11 +33,55 @@ class SinewCTSettings(bpy.types.PropertyGroup):
                                    description="Transfer function preset: choosing one rewrites the window and the ramp")
 
 
+# The muscle parameters a slicing plane carries, as the panel shows them (the session's
+# `muscles` entry and `muscle_volume` name them the same, see docs/modeling.md).
+MUSCLE_KEYS = ("stations", "fiber_count", "thickness", "fiber_extent", "tendon_mode", "tendon_fraction",
+               "taper_radius", "upsample", "line_width_voxels")
+
+
+class SinewMuscleSettings(bpy.types.PropertyGroup):
+    """On a slicing plane object: the muscle drawn on it, its contours and its volume."""
+
+    is_slicing_plane: bpy.props.BoolProperty(name="Sinew slicing plane", default=False)
+    muscle_name: bpy.props.StringProperty(name="Muscle", default="muscle")
+    region_id: bpy.props.IntProperty(name="Region id", min=0, max=255,
+                                     description="The region the muscle must stay in (penetration check)")
+    contour_a: bpy.props.PointerProperty(type=bpy.types.Object, name="Contour A")
+    contour_b: bpy.props.PointerProperty(type=bpy.types.Object, name="Contour B")
+    volume_object: bpy.props.PointerProperty(type=bpy.types.Object, name="Muscle volume")
+    control_points: bpy.props.IntProperty(name="Control points", default=0, min=0, max=32,
+                                          description="Per fitted contour; 0 picks from the stroke's length (4..10)")
+    stations: bpy.props.IntProperty(name="Stations", default=128, min=4, max=2048,
+                                    description="Cross-sections along the medial axis")
+    fiber_count: bpy.props.IntProperty(name="Fibers", default=400, min=1, max=20000)
+    thickness: bpy.props.FloatProperty(name="Thickness", default=1.0, min=0.05, max=5.0,
+                                       description="Out-of-plane depth over in-plane half-width")
+    fiber_extent: bpy.props.FloatProperty(name="Fiber extent", default=0.9, min=0.05, max=1.0,
+                                          description="Fibers fill this share of the cross-section's radius")
+    tendon_mode: bpy.props.EnumProperty(name="Tendon", default="rear", items=[
+        ("rear", "Rear", "The last part of the fibers, at the strokes' end"),
+        ("both", "Both ends", "That part at each end"),
+        ("taper", "Taper", "Where the cross-section is thinner than the taper radius"),
+        ("none", "None", "No tendon")])
+    tendon_fraction: bpy.props.FloatProperty(name="Tendon fraction", default=0.15, min=0.0, max=0.9)
+    taper_radius: bpy.props.FloatProperty(name="Taper radius (mm)", default=3.0, min=0.0, max=100.0)
+    upsample: bpy.props.IntProperty(name="Upsample", default=1, min=1, max=4,
+                                    description="Muscle volume voxels per CT voxel edge")
+    line_width_voxels: bpy.props.FloatProperty(name="Fiber width (voxels)", default=7.0, min=1.0, max=31.0)
+
+
+CLASSES = (SinewCTSettings, SinewMuscleSettings)
+
+
 def register():
-    bpy.utils.register_class(SinewCTSettings)
+    for c in CLASSES:
+        bpy.utils.register_class(c)
     bpy.types.Object.sinew_ct = bpy.props.PointerProperty(type=SinewCTSettings)
+    bpy.types.Object.sinew_muscle = bpy.props.PointerProperty(type=SinewMuscleSettings)
 
 
 def unregister():
+    del bpy.types.Object.sinew_muscle
     del bpy.types.Object.sinew_ct
-    bpy.utils.unregister_class(SinewCTSettings)
+    for c in reversed(CLASSES):
+        bpy.utils.unregister_class(c)

@@ -1,0 +1,280 @@
+"""Muscle modeling in Blender (DESIGN 5): a slicing plane placed from the classification's
+context, two strokes on it fitted as contours, and the muscle built from them with the
+penetration check. Glue only: the modeling is sinew.modeling's and the native core's.
+
+Coordinates: the CT object maps the CT's world millimetres to Blender; a slicing plane
+object's local (x, y) are the plane coordinates (s, t) of sinew.SlicingPlane, so its
+contour curves, parented with an identity local matrix, hold (s, t) as control points."""
+
+import json
+import os
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from .. import SinewError, SlicingPlane, fit_contour, io, modeling, region_context
+from . import ct_object, label_object, muscle_object
+from .panels import find_ct, slicing_plane
+
+ACCEPTED = "sinew_accepted"  # a contour's last accepted control points (JSON), restored on refusal
+
+
+def _to_mm(ct_obj):
+    return ct_obj.matrix_world.inverted()
+
+
+def region_ids(scene):
+    return {r.name: r.region_id for r in scene.sinew.regions}
+
+
+def plane_of(plane_obj, ct_obj):
+    """The SlicingPlane (world mm) of a plane object as it stands, moved, turned or scaled."""
+    m = _to_mm(ct_obj) @ plane_obj.matrix_world
+    return SlicingPlane(np.array(m.translation), np.array(m.col[0].xyz), np.array(m.col[1].xyz))
+
+
+def drawn_strokes(context):
+    """The strokes of the active Grease Pencil object, else of the scene's annotations (the
+    Annotate tool), in drawing order, as Blender world points."""
+    obj = context.active_object
+    if obj is not None and obj.type == "GPENCIL":
+        gp, to_world = obj.data, obj.matrix_world
+    else:
+        gp, to_world = context.scene.grease_pencil, Matrix.Identity(4)
+    if gp is None:
+        return []
+    strokes = []
+    for layer in gp.layers:
+        # The keyframe shown now (layer.active_frame lags behind frames added by a script).
+        shown = [f for f in layer.frames if f.frame_number <= context.scene.frame_current]
+        if shown:
+            frame = max(shown, key=lambda f: f.frame_number)
+            strokes += [np.array([tuple(to_world @ Vector(p.co)) for p in stroke.points])
+                        for stroke in frame.strokes]
+    return strokes
+
+
+def _set_nurbs(curve, points):
+    """One NURBS spline of order 4 with endpoints (the native B-spline's knots) through
+    `points`, (x, y, z, w) in the curve's space."""
+    curve.splines.clear()
+    spline = curve.splines.new("NURBS")
+    spline.points.add(len(points) - 1)
+    for p, co in zip(spline.points, points):
+        p.co = co
+    spline.order_u = 4
+    spline.use_endpoint_u = True
+
+
+def _control_points(curve_obj):
+    return [tuple(p.co) for p in curve_obj.data.splines[0].points]
+
+
+def add_plane_object(context, ct_obj, ctx, region_id, muscle_name):
+    """A plane mesh through the region's component, sized to its oriented box."""
+    p = ctx.plane
+    (s0, t0), (s1, t1) = ctx.box_min[:2], ctx.box_max[:2]
+    mesh = bpy.data.meshes.new("Slicing plane")
+    mesh.from_pydata([(s0, t0, 0), (s1, t0, 0), (s1, t1, 0), (s0, t1, 0)], [], [(0, 1, 2, 3)])
+    obj = bpy.data.objects.new("Slicing plane", mesh)
+    plane_to_mm = Matrix([(*p.u, 0), (*p.v, 0), (*p.normal, 0), (*p.origin, 1)]).transposed()
+    obj.matrix_world = ct_obj.matrix_world @ plane_to_mm
+    obj.display_type = "WIRE"
+    obj.show_in_front = True  # the outline stays visible inside the CT volume
+    s = obj.sinew_muscle
+    s.is_slicing_plane = True
+    s.region_id = region_id
+    s.muscle_name = muscle_name
+    context.scene.collection.objects.link(obj)
+    return obj
+
+
+def add_contour(context, plane_obj, side, control_points):
+    """Contour `side` (A/B) of the plane's muscle as a NURBS curve parented to the plane."""
+    s = plane_obj.sinew_muscle
+    attr = f"contour_{side.lower()}"
+    old = getattr(s, attr)
+    if old is not None:  # new strokes replace the contour and what was accepted of it
+        bpy.data.objects.remove(old)
+    name = f"{s.muscle_name} contour {side}"
+    curve = bpy.data.curves.new(name, "CURVE")
+    curve.dimensions = "3D"
+    _set_nurbs(curve, [(x, y, 0.0, 1.0) for x, y in control_points])
+    obj = bpy.data.objects.new(name, curve)
+    obj.parent = plane_obj  # identity parent inverse: curve space is the plane's (s, t)
+    obj["sinew_contour"] = side
+    for c in plane_obj.users_collection:
+        c.objects.link(obj)
+    setattr(s, attr, obj)
+    return obj
+
+
+def muscle_entry(plane_obj, ct_obj):
+    """The session's `muscles` entry for the plane's muscle: its contours read back from the
+    curves (world, so moving a curve object counts) in plane coordinates."""
+    s = plane_obj.sinew_muscle
+    plane = plane_of(plane_obj, ct_obj)
+    to_mm = _to_mm(ct_obj)
+    contours = []
+    for c in (s.contour_a, s.contour_b):
+        world = [to_mm @ c.matrix_world @ Vector(co[:3]) for co in _control_points(c)]
+        contours.append({"control_points": [plane.to_plane(np.array(w)).tolist() for w in world]})
+    return {
+        "name": s.muscle_name,
+        "plane": {"origin": plane.origin.tolist(), "u": plane.u.tolist(), "v": plane.v.tolist()},
+        "contours": contours,
+        "stations": s.stations, "fiber_count": s.fiber_count, "thickness": s.thickness,
+        "fiber_extent": s.fiber_extent,
+        "tendon": {"mode": s.tendon_mode, "fraction": s.tendon_fraction, "taper_radius": s.taper_radius},
+        "allowed_regions": [s.region_id],
+    }
+
+
+class SINEW_OT_add_slicing_plane(bpy.types.Operator):
+    """Add a slicing plane through the muscle component near a point (the 3D cursor), along its long axis"""
+
+    bl_idname = "sinew.add_slicing_plane"
+    bl_label = "Add slicing plane"
+    bl_options = {"REGISTER", "UNDO"}
+
+    region: bpy.props.StringProperty(name="Region", default="",
+                                     description="Region the muscle lies in; empty: 'muscle', else the active region")
+    point: bpy.props.FloatVectorProperty(name="Point", subtype="XYZ", unit="LENGTH", size=3,
+                                         description="World point in the muscle; unset: the 3D cursor")
+
+    def _region(self, scene):
+        ids = region_ids(scene)
+        if self.region:
+            if self.region not in ids:
+                raise SinewError(f"no region named '{self.region}' (regions: {', '.join(ids)})")
+            return self.region, ids[self.region]
+        if "muscle" in ids:
+            return "muscle", ids["muscle"]
+        s = scene.sinew
+        if not 0 <= s.active_region_index < len(s.regions):
+            raise SinewError("no region named 'muscle' and no active region")
+        r = s.regions[s.active_region_index]
+        return r.name, r.region_id
+
+    def execute(self, context):
+        scene = context.scene
+        ct = find_ct(context)
+        if ct is None:
+            self.report({"ERROR"}, "Sinew: no CT volume in the scene")
+            return {"CANCELLED"}
+        if not self.properties.is_property_set("point"):
+            self.point = scene.cursor.location
+        try:
+            name, rid = self._region(scene)
+            labels = label_object.label_volume(scene, ct)
+            ids = region_ids(scene)
+            point_mm = np.array(_to_mm(ct) @ Vector(self.point))
+            ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
+        except (SinewError, ValueError) as e:
+            self.report({"ERROR"}, f"Sinew: no slicing plane: {e}")
+            return {"CANCELLED"}
+        obj = add_plane_object(context, ct, ctx, rid, name)
+        for o in context.selected_objects:
+            o.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        self.report({"INFO"}, f"Sinew: slicing plane through {ctx.voxel_count} {name} voxels, "
+                              f"{ctx.box_max[0] - ctx.box_min[0]:.0f} mm along the long axis")
+        return {"FINISHED"}
+
+
+class SINEW_OT_contours_from_strokes(bpy.types.Operator):
+    """Fit the last two strokes drawn (annotations or the active Grease Pencil object) as the muscle's contours on the slicing plane"""
+
+    bl_idname = "sinew.contours_from_strokes"
+    bl_label = "Contours from strokes"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        plane_obj, ct = slicing_plane(context), find_ct(context)
+        if plane_obj is None or ct is None:
+            self.report({"ERROR"}, "Sinew: select a slicing plane (add one from the Model panel)")
+            return {"CANCELLED"}
+        strokes = drawn_strokes(context)
+        if len(strokes) < 2:
+            self.report({"ERROR"}, f"Sinew: draw two strokes on the slicing plane first (found {len(strokes)}), "
+                                   "one along each side of the muscle")
+            return {"CANCELLED"}
+        plane, to_mm = plane_of(plane_obj, ct), np.array(_to_mm(ct))
+        n_ctrl = plane_obj.sinew_muscle.control_points
+        try:
+            contours = [fit_contour(plane, pts @ to_mm[:3, :3].T + to_mm[:3, 3], n_ctrl, f"stroke {side}")
+                        for side, pts in zip("AB", strokes[-2:])]
+        except (SinewError, ValueError) as e:
+            self.report({"ERROR"}, f"Sinew: cannot fit the contours: {e}")
+            return {"CANCELLED"}
+        for side, c in zip("AB", contours):
+            add_contour(context, plane_obj, side, c.curve.control_points)
+        self.report({"INFO"}, "Sinew: contours with {} and {} control points; edit them, then Build muscle".format(
+            *(len(c.curve.control_points) for c in contours)))
+        return {"FINISHED"}
+
+
+class SINEW_OT_build_muscle(bpy.types.Operator):
+    """Build the muscle from the slicing plane's contours (shape, fibers, muscle volume); an edit that pushes it out of its region is refused"""
+
+    bl_idname = "sinew.build_muscle"
+    bl_label = "Build muscle"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def _refuse(self, plane_obj, why):
+        """Puts every contour back to its last accepted control points."""
+        s = plane_obj.sinew_muscle
+        restored = [c for c in (s.contour_a, s.contour_b) if ACCEPTED in c]
+        for c in restored:
+            _set_nurbs(c.data, json.loads(c[ACCEPTED]))
+        back = "; the contours are back where they were last accepted" if restored else ""
+        self.report({"ERROR"}, f"Sinew: muscle refused: {why}{back}")
+        return {"CANCELLED"}
+
+    def execute(self, context):
+        scene = context.scene
+        plane_obj, ct = slicing_plane(context), find_ct(context)
+        if plane_obj is None or ct is None:
+            self.report({"ERROR"}, "Sinew: select a slicing plane (add one from the Model panel)")
+            return {"CANCELLED"}
+        s = plane_obj.sinew_muscle
+        if s.contour_a is None or s.contour_b is None:
+            self.report({"ERROR"}, "Sinew: the slicing plane has no contours yet (Contours from strokes)")
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, 2)
+        try:
+            return self._build(context, plane_obj, ct)
+        finally:
+            wm.progress_end()
+
+    def _build(self, context, plane_obj, ct):
+        scene, s = context.scene, plane_obj.sinew_muscle
+        try:
+            ct_volume = io.cached_volume(ct.sinew_ct.source)
+            labels = label_object.label_volume(scene, ct)
+        except (SinewError, OSError) as e:
+            self.report({"ERROR"}, f"Sinew: cannot build the muscle: {e}")
+            return {"CANCELLED"}
+        context.window_manager.progress_update(1)
+        vdb = os.path.join(ct_object.cache_dir(), f"{bpy.path.clean_name(plane_obj.name)}_muscle.vdb")
+        try:
+            result = modeling.model_muscle(muscle_entry(plane_obj, ct), ct_volume, labels, region_ids(scene), vdb,
+                                           {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
+        except (SinewError, ValueError) as e:
+            return self._refuse(plane_obj, e)
+        for c in (s.contour_a, s.contour_b):
+            c[ACCEPTED] = json.dumps(_control_points(c))
+        s.volume_object = muscle_object.show_muscle(context, s.volume_object, vdb,
+                                                    min(ct.sinew_ct.spacing) / s.upsample,
+                                                    f"{s.muscle_name} volume", ct)
+        m, v = result["muscle"], result["muscle_volume"]
+        self.report({"INFO"}, f"Sinew: {m['name']}: {m['fiber_count']} fibers, {m['axis_length_mm']:.0f} mm long, "
+                              f"{v['active_voxels']} voxels")
+        return {"FINISHED"}
+
+CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_contours_from_strokes, SINEW_OT_build_muscle)
+
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -1,0 +1,176 @@
+"""The Model panel's operators in background mode on the classified phantom: a muscle ring
+(4..10 mm) around a bone cylinder (r < 4 mm) along z, through (120, 215) mm, z 300..360."""
+import json
+import os
+
+import bpy
+import numpy as np
+import pytest
+from conftest import mark_phantom
+from mathutils import Vector
+
+import sinew
+
+AXIS_MM = Vector((120.0, 215.0, 330.0))
+
+
+@pytest.fixture
+def classified(scene_with_ct):
+    scene, ct, cam = scene_with_ct
+    mark_phantom(scene, ct, cam)
+    scene.sinew.fill_unseeded = True
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    return scene, ct
+
+
+def add_plane(scene, ct, dx_mm=7.0):
+    """A slicing plane picked with the 3D cursor dx_mm off the axis (in the muscle ring)."""
+    scene.cursor.location = ct.matrix_world @ (AXIS_MM + Vector((dx_mm, 0.0, 0.0)))
+    assert bpy.ops.sinew.add_slicing_plane() == {"FINISHED"}
+    return bpy.context.active_object
+
+
+def annotate(scene, strokes):
+    """Annotation strokes (the Annotate tool's data) through Blender world points."""
+    gp = scene.grease_pencil or bpy.data.grease_pencils.new("Annotations")
+    scene.grease_pencil = gp
+    layer = gp.layers.get("Note") or gp.layers.new("Note")
+    frame = layer.frames[0] if len(layer.frames) else layer.frames.new(scene.frame_current)
+    for pts in strokes:
+        stroke = frame.strokes.new()
+        stroke.points.add(len(pts))
+        for p, co in zip(stroke.points, pts):
+            p.co = co
+    return gp
+
+
+def plane_strokes(plane, ts=(5.5, 8.5), n=30):
+    """Two strokes along the plane's u (the long axis), at plane coordinate t = ts mm: both
+    sides of a muscle inside the ring, 40 mm long."""
+    return [[plane.matrix_world @ Vector((s, t, 0.0)) for s in np.linspace(-20.0, 20.0, n)] for t in ts]
+
+
+def control_points(curve_obj):
+    return [tuple(p.co) for p in curve_obj.data.splines[0].points]
+
+
+def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified):
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    s = plane.sinew_muscle
+    assert s.is_slicing_plane and plane.name.startswith("Slicing plane")
+    assert s.region_id == next(r.region_id for r in scene.sinew.regions if r.name == "muscle")
+    # u along the phantom's long axis (z), through the axis (the ring's centroid), in mm at 0.001.
+    to_mm = ct.matrix_world.inverted() @ plane.matrix_world
+    u, v = to_mm.col[0].xyz, to_mm.col[1].xyz
+    assert abs(u.normalized().z) > 0.99 and u.length == pytest.approx(1.0, abs=1e-6)
+    assert abs(v.z) < 0.01
+    assert (to_mm.translation - AXIS_MM).xy.length < 0.5
+    # Sized to the ring: 60 mm along u, 20 mm across.
+    xs = [vert.co.x for vert in plane.data.vertices]
+    ys = [vert.co.y for vert in plane.data.vertices]
+    assert max(xs) - min(xs) == pytest.approx(59, abs=2) and max(ys) - min(ys) == pytest.approx(19, abs=2)
+
+    annotate(scene, plane_strokes(plane))
+    s.fiber_count, s.stations = 40, 32
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    a, b = s.contour_a, s.contour_b
+    for side, c in (("A", a), ("B", b)):
+        assert c.type == "CURVE" and c.parent == plane and c.name == f"muscle contour {side}"
+        spline = c.data.splines[0]
+        assert spline.type == "NURBS" and spline.order_u == 4 and spline.use_endpoint_u
+        assert len(spline.points) >= 4
+    # The fitted control points lie on the strokes' lines in plane coordinates.
+    assert all(co[1] == pytest.approx(5.5, abs=1e-3) for co in control_points(a))
+    assert all(co[1] == pytest.approx(8.5, abs=1e-3) for co in control_points(b))
+    # The curves follow their plane.
+    plane.location.z += 0.002
+    bpy.context.view_layer.update()
+    assert (a.matrix_world @ Vector(control_points(a)[0][:3])).z == pytest.approx(
+        (plane.matrix_world @ Vector((-20.0, 5.5, 0.0))).z, abs=1e-6)
+    plane.location.z -= 0.002
+    bpy.context.view_layer.update()
+
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    muscle = s.volume_object
+    assert muscle is not None and muscle.name in scene.objects and muscle["sinew_muscles"]
+    assert {g.name for g in muscle.data.grids} >= {"muscle", "tendon", "fiber_direction"}
+    vdb = bpy.path.abspath(muscle.data.filepath)
+    grid = sinew.read_vdb(vdb, "muscle")
+    assert np.count_nonzero(grid.values) > 100 and grid.values.max() > 0.9
+    # The fibers lie between the strokes: 7 mm along v from the axis, in the muscle ring.
+    k, j, i = np.nonzero(grid.values)
+    world = np.c_[i, j, k, np.ones(len(i))] @ np.asarray(grid.index_to_world).T
+    assert (world[:, :3].mean(axis=0) - np.array(AXIS_MM)) @ np.array(v) == pytest.approx(7.0, abs=0.5)
+    accepted = json.loads(a["sinew_accepted"])
+    assert [tuple(p) for p in accepted] == pytest.approx(control_points(a))
+    mtime = os.stat(vdb).st_mtime_ns
+
+    # A control point of contour A dragged into the bone (t = 1 mm off the axis): refused.
+    a.data.splines[0].points[3].co = (0.0, 1.0, 0.0, 1.0)
+    with pytest.raises(RuntimeError, match=r"refused: .*station \d+.*runs into .*bone.*back where"):
+        bpy.ops.sinew.build_muscle()
+    assert control_points(a) == pytest.approx([tuple(p) for p in accepted])
+    assert os.stat(vdb).st_mtime_ns == mtime and s.volume_object == muscle
+    assert [o for o in scene.objects if o.get("sinew_muscles")] == [muscle]
+
+    # An accepted edit (outwards, still in the muscle ring) rebuilds the same volume object.
+    a.data.splines[0].points[3].co = (0.0, 5.0, 0.0, 1.0)
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    assert s.volume_object == muscle and os.stat(vdb).st_mtime_ns != mtime
+    assert json.loads(a["sinew_accepted"])[3][1] == pytest.approx(5.0)
+
+
+def test_a_first_build_into_bone_is_refused_with_nothing_to_restore(classified):
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    annotate(scene, plane_strokes(plane))
+    plane.sinew_muscle.fiber_count, plane.sinew_muscle.stations = 20, 16
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    a = plane.sinew_muscle.contour_a
+    a.data.splines[0].points[3].co = (0.0, 0.5, 0.0, 1.0)
+    with pytest.raises(RuntimeError, match="refused: .*bone") as err:
+        bpy.ops.sinew.build_muscle()
+    assert "back where" not in str(err.value)
+    assert plane.sinew_muscle.volume_object is None and "sinew_accepted" not in a
+    assert control_points(a)[3][1] == pytest.approx(0.5)  # the user's edit stays to be fixed
+
+
+def test_slicing_plane_needs_a_classification_and_a_muscle_near_the_point(scene_with_ct):
+    scene, ct, cam = scene_with_ct
+    before = set(bpy.data.objects.keys())
+    with pytest.raises(RuntimeError, match="classify phantom first"):
+        bpy.ops.sinew.add_slicing_plane(point=ct.matrix_world @ (AXIS_MM + Vector((7.0, 0.0, 0.0))))
+    mark_phantom(scene, ct, cam)
+    scene.sinew.fill_unseeded = True
+    bpy.ops.sinew.classify()
+    before = set(bpy.data.objects.keys())
+    # 18 mm off the axis is air, farther than a few voxels from the muscle ring.
+    with pytest.raises(RuntimeError, match="no slicing plane"):
+        bpy.ops.sinew.add_slicing_plane(point=ct.matrix_world @ (AXIS_MM + Vector((18.0, 0.0, 0.0))))
+    with pytest.raises(RuntimeError, match="no region named 'tendon'"):
+        bpy.ops.sinew.add_slicing_plane(region="tendon", point=ct.matrix_world @ AXIS_MM)
+    assert set(bpy.data.objects.keys()) == before
+    # The bone region, picked by name, gives a plane through the bone cylinder.
+    assert bpy.ops.sinew.add_slicing_plane(region="bone", point=ct.matrix_world @ AXIS_MM) == {"FINISHED"}
+    assert bpy.context.active_object.sinew_muscle.muscle_name == "bone"
+
+
+def test_contours_need_two_strokes_and_build_needs_contours(classified):
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    with pytest.raises(RuntimeError, match="no contours yet"):
+        bpy.ops.sinew.build_muscle()
+    with pytest.raises(RuntimeError, match=r"draw two strokes .*found 0"):
+        bpy.ops.sinew.contours_from_strokes()
+    annotate(scene, plane_strokes(plane)[:1])
+    with pytest.raises(RuntimeError, match=r"found 1"):
+        bpy.ops.sinew.contours_from_strokes()
+    assert plane.sinew_muscle.contour_a is None
+    # New strokes replace the contours: the last two count.
+    annotate(scene, plane_strokes(plane, ts=(6.0, 8.0)))
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    annotate(scene, plane_strokes(plane, ts=(5.0, 9.0)))
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    assert control_points(plane.sinew_muscle.contour_a)[0][1] == pytest.approx(5.0, abs=1e-3)
+    assert len([o for o in scene.objects if "sinew_contour" in o]) == 2
