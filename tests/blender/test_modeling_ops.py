@@ -158,6 +158,9 @@ def test_slicing_plane_needs_a_classification_and_a_muscle_near_the_point(scene_
 
 def test_contours_need_two_strokes_and_build_needs_contours(classified):
     scene, ct = classified
+    for op in (bpy.ops.sinew.contours_from_strokes, bpy.ops.sinew.build_muscle):
+        with pytest.raises(RuntimeError, match="select a slicing plane"):
+            op()
     plane = add_plane(scene, ct)
     with pytest.raises(RuntimeError, match="no contours yet"):
         bpy.ops.sinew.build_muscle()

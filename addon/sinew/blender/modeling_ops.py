@@ -131,6 +131,11 @@ def muscle_entry(plane_obj, ct_obj):
     }
 
 
+def _no_plane(op):
+    op.report({"ERROR"}, "Sinew: select a slicing plane (add one from the Model panel)")
+    return {"CANCELLED"}
+
+
 class SINEW_OT_add_slicing_plane(bpy.types.Operator):
     """Add a slicing plane through the muscle component near a point (the 3D cursor), along its long axis"""
 
@@ -194,8 +199,7 @@ class SINEW_OT_contours_from_strokes(bpy.types.Operator):
     def execute(self, context):
         plane_obj, ct = slicing_plane(context), find_ct(context)
         if plane_obj is None or ct is None:
-            self.report({"ERROR"}, "Sinew: select a slicing plane (add one from the Model panel)")
-            return {"CANCELLED"}
+            return _no_plane(self)
         strokes = drawn_strokes(context)
         if len(strokes) < 2:
             self.report({"ERROR"}, f"Sinew: draw two strokes on the slicing plane first (found {len(strokes)}), "
@@ -237,8 +241,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         scene = context.scene
         plane_obj, ct = slicing_plane(context), find_ct(context)
         if plane_obj is None or ct is None:
-            self.report({"ERROR"}, "Sinew: select a slicing plane (add one from the Model panel)")
-            return {"CANCELLED"}
+            return _no_plane(self)
         s = plane_obj.sinew_muscle
         if s.contour_a is None or s.contour_b is None:
             self.report({"ERROR"}, "Sinew: the slicing plane has no contours yet (Contours from strokes)")
@@ -263,7 +266,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         try:
             result = modeling.model_muscle(muscle_entry(plane_obj, ct), ct_volume, labels, region_ids(scene), vdb,
                                            {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
-        except (SinewError, ValueError) as e:
+        except (SinewError, ValueError, IndexError) as e:  # IndexError: a curve left without points
             return self._refuse(plane_obj, e)
         for c in (s.contour_a, s.contour_b):
             c[ACCEPTED] = json.dumps(_control_points(c))
