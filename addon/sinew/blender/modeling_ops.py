@@ -278,6 +278,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
                               f"{v['active_voxels']} voxels")
         return {"FINISHED"}
 
+
 CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_contours_from_strokes, SINEW_OT_build_muscle)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)
