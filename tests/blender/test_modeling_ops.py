@@ -121,6 +121,31 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     assert json.loads(a["sinew_accepted"])[3][1] == pytest.approx(5.0)
 
 
+def test_saving_keeps_the_label_and_muscle_caches_beside_the_blend(classified, tmp_path):
+    """Nothing is lost on save: the label and muscle VDBs written while the file was unsaved
+    move next to it with the CT's, and the saved file finds them again."""
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    annotate(scene, plane_strokes(plane))
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    caches = {o.name: bpy.path.abspath(o.data.filepath) for o in scene.objects if o.type == "VOLUME"}
+    assert len(caches) == 3  # CT, labels, muscle
+    blend = str(tmp_path / "model.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    for name, old in caches.items():
+        new = bpy.path.abspath(bpy.data.objects[name].data.filepath)
+        assert os.path.dirname(new) == str(tmp_path / "model_sinew") and os.path.exists(new), name
+        assert not os.path.exists(old), name  # moved out of the temporary folder
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    for name in caches:
+        data = bpy.data.objects[name].data
+        assert data.filepath.startswith("//") and data.grids.load(), name
+    plane = next(o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane)
+    bpy.context.view_layer.objects.active = plane
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}  # the label volume is found again
+
+
 def test_a_first_build_into_bone_is_refused_with_nothing_to_restore(classified):
     scene, ct = classified
     plane = add_plane(scene, ct)

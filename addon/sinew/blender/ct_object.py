@@ -88,9 +88,14 @@ def import_ct(context, path, preset):
     return obj
 
 
+def is_sinew_volume(obj):
+    return obj.type == "VOLUME" and bool(obj.sinew_ct.is_ct or obj.get("sinew_labels") or obj.get("sinew_muscles"))
+
+
 @persistent
 def move_caches_beside_blend(*_args):
-    """After a save, VDB caches that live in a temporary folder move next to the .blend."""
+    """After a save, the VDB caches of Sinew's volumes (CT, labels, muscles) that live
+    elsewhere move (from the temporary folder) or are copied next to the .blend."""
     if not bpy.data.filepath:
         return
     target = cache_dir()
@@ -99,7 +104,7 @@ def move_caches_beside_blend(*_args):
         path = bpy.path.abspath(vol.filepath)
         if not path or os.path.dirname(path) == target or not os.path.exists(path):
             continue
-        if not any(o.data == vol and o.sinew_ct.is_ct for o in bpy.data.objects):
+        if not any(o.data == vol and is_sinew_volume(o) for o in bpy.data.objects):
             continue
         os.makedirs(target, exist_ok=True)
         dest = os.path.join(target, os.path.basename(path))
