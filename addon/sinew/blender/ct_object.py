@@ -18,9 +18,13 @@ def cache_dir():
     if bpy.data.filepath:
         base = os.path.splitext(bpy.data.filepath)[0]
         return base + "_sinew"
-    d = os.path.join(tempfile.gettempdir(), f"sinew-unsaved-{os.getpid()}")
+    d = _unsaved_cache_dir()
     os.makedirs(d, exist_ok=True)
     return d
+
+
+def _unsaved_cache_dir():
+    return os.path.join(tempfile.gettempdir(), f"sinew-unsaved-{os.getpid()}")
 
 
 def load_grids(data, path):
@@ -95,20 +99,21 @@ def is_sinew_volume(obj):
 @persistent
 def move_caches_beside_blend(*_args):
     """After a save, the VDB caches of Sinew's volumes (CT, labels, muscles) that live
-    elsewhere move (from the temporary folder) or are copied next to the .blend."""
+    elsewhere move (from the unsaved scene's folder) or are copied (any other file, such
+    as a batch's output) next to the .blend."""
     if not bpy.data.filepath:
         return
     target = cache_dir()
     moved = False
     for vol in bpy.data.volumes:
-        path = bpy.path.abspath(vol.filepath)
+        path = os.path.normpath(bpy.path.abspath(vol.filepath))  # saving may have made it relative
         if not path or os.path.dirname(path) == target or not os.path.exists(path):
             continue
         if not any(o.data == vol and is_sinew_volume(o) for o in bpy.data.objects):
             continue
         os.makedirs(target, exist_ok=True)
         dest = os.path.join(target, os.path.basename(path))
-        if path.startswith(tempfile.gettempdir()):
+        if os.path.dirname(path) == _unsaved_cache_dir():  # ours: move; anything else is the user's: copy
             shutil.move(path, dest)
         else:
             shutil.copy2(path, dest)
