@@ -106,8 +106,10 @@ def move_caches_beside_blend(*_args):
     target = cache_dir()
     moved = False
     for vol in bpy.data.volumes:
+        if not vol.filepath:
+            continue
         path = os.path.normpath(bpy.path.abspath(vol.filepath))  # saving may have made it relative
-        if not path or os.path.dirname(path) == target or not os.path.exists(path):
+        if os.path.dirname(path) == target or not os.path.isfile(path):
             continue
         if not any(o.data == vol and is_sinew_volume(o) for o in bpy.data.objects):
             continue
