@@ -146,6 +146,40 @@ def test_saving_keeps_the_label_and_muscle_caches_beside_the_blend(classified, t
     assert bpy.ops.sinew.build_muscle() == {"FINISHED"}  # the label volume is found again
 
 
+def test_modeled_muscles_round_trip_through_a_session_file(classified, tmp_path):
+    """Save session writes each slicing plane's muscle (plane, edited control points,
+    settings); Load session puts the planes and contours back, ready to build again."""
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    annotate(scene, plane_strokes(plane))
+    s = plane.sinew_muscle
+    s.fiber_count, s.stations, s.thickness, s.tendon_mode, s.upsample = 40, 32, 0.7, "both", 2
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    s.contour_a.data.splines[0].points[2].co = (0.0, 6.0, 0.0, 1.0)  # an edit, kept by the session
+    saved = [control_points(c) for c in (s.contour_a, s.contour_b)]
+    path = str(tmp_path / "model.json")
+    assert bpy.ops.sinew.save_session(filepath=path) == {"FINISHED"}
+    session = json.load(open(path))
+    (entry,) = session["muscles"]
+    assert entry["fiber_count"] == 40 and entry["tendon"]["mode"] == "both"
+    assert session["muscle_volume"]["upsample"] == 2
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.sinew.load_session(filepath=path) == {"FINISHED"}
+    scene = bpy.context.scene
+    (plane,) = [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
+    s = plane.sinew_muscle
+    assert (s.fiber_count, s.stations, s.tendon_mode, s.upsample) == (40, 32, "both", 2)
+    assert s.thickness == pytest.approx(0.7) and not plane.hide_viewport and plane.hide_render
+    for c, before in zip((s.contour_a, s.contour_b), saved):
+        assert c.parent == plane
+        assert control_points(c) == [pytest.approx(p, abs=1e-4) for p in before]
+    assert bpy.ops.sinew.classify() == {"FINISHED"}  # the session's marks
+    bpy.context.view_layer.objects.active = plane
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    assert s.volume_object is not None and s.volume_object.data.grids.load()
+
+
 def test_a_first_build_into_bone_is_refused_with_nothing_to_restore(classified):
     scene, ct = classified
     plane = add_plane(scene, ct)

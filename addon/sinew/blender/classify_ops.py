@@ -11,7 +11,7 @@ from mathutils import Vector
 from .. import SinewError, io
 from ..session import SCHEMA_VERSION, load_session
 from ..transfer import SpecError, resolve_spec, transfer_function
-from . import ct_object, label_object, materials, regions
+from . import ct_object, label_object, materials, modeling_ops, regions
 from .panels import find_ct
 
 
@@ -26,11 +26,13 @@ def scene_to_session(scene, ct_obj):
                     for r in s.regions],
         "marks": [regions.mark_to_session(m) for m in s.marks],
         "classification": {key: getattr(s, key) for key in regions.CLASSIFICATION_KEYS},
+        **modeling_ops.scene_muscles(scene, ct_obj),
     }
 
 
 def session_into_scene(context, session, base_dir):
-    """Applies a session: imports its CT unless present, then regions, marks, parameters."""
+    """Applies a session: imports its CT unless present, then regions, marks, parameters
+    and muscles (slicing planes with their contours, to build again)."""
     scene = context.scene
     path = io.resolve_path(session["volume"]["path"] if isinstance(session["volume"], dict)
                            else session["volume"], base_dir)
@@ -40,7 +42,9 @@ def session_into_scene(context, session, base_dir):
     if ct is None:
         ct = ct_object.import_ct(context, path, tf.get("preset", "ct_muscle"))
     materials.set_transfer_function(ct.active_material, tf)
-    apply_session_state(scene, session, ct, io.cached_volume(ct.sinew_ct.source))
+    volume = io.cached_volume(ct.sinew_ct.source)
+    apply_session_state(scene, session, ct, volume)
+    modeling_ops.muscles_into_scene(context, session, ct, volume)
     return ct
 
 

@@ -71,17 +71,17 @@ def _control_points(curve_obj):
     return [tuple(p.co) for p in curve_obj.data.splines[0].points]
 
 
-def add_plane_object(context, ct_obj, ctx, region_id, muscle_name):
-    """A plane mesh through the region's component, sized to its oriented box."""
-    p = ctx.plane
-    (s0, t0), (s1, t1) = ctx.box_min[:2], ctx.box_max[:2]
+def add_plane_object(context, ct_obj, plane, extent_min, extent_max, region_id, muscle_name):
+    """A plane mesh object for `plane` (world mm), spanning plane coordinates extent_min..max."""
+    (s0, t0), (s1, t1) = extent_min[:2], extent_max[:2]
     mesh = bpy.data.meshes.new("Slicing plane")
     mesh.from_pydata([(s0, t0, 0), (s1, t0, 0), (s1, t1, 0), (s0, t1, 0)], [], [(0, 1, 2, 3)])
     obj = bpy.data.objects.new("Slicing plane", mesh)
-    plane_to_mm = Matrix([(*p.u, 0), (*p.v, 0), (*p.normal, 0), (*p.origin, 1)]).transposed()
+    plane_to_mm = Matrix([(*plane.u, 0), (*plane.v, 0), (*plane.normal, 0), (*plane.origin, 1)]).transposed()
     obj.matrix_world = ct_obj.matrix_world @ plane_to_mm
     obj.display_type = "WIRE"
     obj.show_in_front = True  # the outline stays visible inside the CT volume
+    obj.hide_render = True  # a drawing aid, not part of the picture
     s = obj.sinew_muscle
     s.is_slicing_plane = True
     s.region_id = region_id
@@ -129,6 +129,54 @@ def muscle_entry(plane_obj, ct_obj):
         "tendon": {"mode": s.tendon_mode, "fraction": s.tendon_fraction, "taper_radius": s.taper_radius},
         "allowed_regions": [s.region_id],
     }
+
+
+def slicing_planes(scene):
+    return [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
+
+
+def scene_muscles(scene, ct_obj):
+    """The session's `muscles` (one entry per slicing plane with both contours) and its
+    `muscle_volume` (one for all: the first plane's settings), as a dict to merge."""
+    planes = [o for o in slicing_planes(scene)
+              if o.sinew_muscle.contour_a is not None and o.sinew_muscle.contour_b is not None]
+    if not planes:
+        return {}
+    first = planes[0].sinew_muscle
+    return {"muscles": [muscle_entry(o, ct_obj) for o in planes],
+            "muscle_volume": {"upsample": first.upsample, "line_width_voxels": first.line_width_voxels}}
+
+
+def muscles_into_scene(context, session, ct_obj, volume):
+    """A session's `muscles` as slicing planes with their contour curves (replacing the
+    scene's); strokes are fitted as the native modeling does. Muscles are built on demand."""
+    scene = context.scene
+    for o in slicing_planes(scene):
+        for c in (o.sinew_muscle.contour_a, o.sinew_muscle.contour_b):
+            if c is not None:
+                bpy.data.objects.remove(c)
+        bpy.data.objects.remove(o)
+    ids = region_ids(scene)
+    for i, entry in enumerate(session.get("muscles", [])):
+        spec = modeling.build_muscle(entry, i, volume, session.get("regions", []))
+        plane = spec.contour_a.plane
+        cps = [np.asarray(c.curve.control_points) for c in (spec.contour_a, spec.contour_b)]
+        every = np.vstack(cps)
+        margin = 0.1 * (every.max(axis=0) - every.min(axis=0)).max()
+        allowed = entry.get("allowed_regions", ["muscle"])
+        first = allowed[0] if allowed else "muscle"
+        region_id = ids.get(first, first if isinstance(first, int) else 0)
+        obj = add_plane_object(context, ct_obj, plane, every.min(axis=0) - margin, every.max(axis=0) + margin,
+                               region_id, spec.name)
+        s = obj.sinew_muscle
+        s.stations, s.fiber_count, s.thickness, s.fiber_extent = (spec.stations, spec.fiber_count, spec.thickness,
+                                                                   spec.fiber_extent)
+        s.tendon_mode, s.tendon_fraction, s.taper_radius = spec.tendon.mode, spec.tendon.fraction, spec.tendon.taper_radius
+        grid = session.get("muscle_volume", {})
+        s.upsample = int(grid.get("upsample", s.upsample))
+        s.line_width_voxels = float(grid.get("line_width_voxels", s.line_width_voxels))
+        for side, cp in zip("AB", cps):
+            add_contour(context, obj, side, cp)
 
 
 def _no_plane(op):
@@ -179,7 +227,7 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
         except (SinewError, ValueError) as e:
             self.report({"ERROR"}, f"Sinew: no slicing plane: {e}")
             return {"CANCELLED"}
-        obj = add_plane_object(context, ct, ctx, rid, name)
+        obj = add_plane_object(context, ct, ctx.plane, ctx.box_min, ctx.box_max, rid, name)
         for o in context.selected_objects:
             o.select_set(False)
         obj.select_set(True)
