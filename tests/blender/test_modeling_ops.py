@@ -163,6 +163,11 @@ def test_modeled_muscles_round_trip_through_a_session_file(classified, tmp_path)
     (entry,) = session["muscles"]
     assert entry["fiber_count"] == 40 and entry["tendon"]["mode"] == "both"
     assert session["muscle_volume"]["upsample"] == 2
+    # The headless muscles stage takes the saved session as it is.
+    from sinew import io, modeling
+    out = tmp_path / "out"
+    report = modeling.model_session_muscles(session, io.cached_volume(ct.sinew_ct.source), None, str(tmp_path), str(out))
+    assert report["muscles"][0]["fiber_count"] == 40 and os.path.exists(report["files"]["vdb"])
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     assert bpy.ops.sinew.load_session(filepath=path) == {"FINISHED"}
