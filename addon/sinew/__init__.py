@@ -50,6 +50,7 @@ from ._native import (  # noqa: E402,F401  (re-exported API)
     read_volume,
     region_context,
     region_merging,
+    sample_plane,
     sample_ray,
     upsampled_space,
     voxelize_fibers,

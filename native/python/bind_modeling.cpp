@@ -9,6 +9,8 @@
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
+#include <limits>
+
 namespace py = pybind11;
 
 namespace sinew::py_bindings {
@@ -232,6 +234,22 @@ void bind_modeling(py::module_& m) {
       .def_readonly("skin_distance", &RegionContext::skin_distance);
   m.def("region_context", &region_context, py::arg("labels"), py::arg("region_id"), py::arg("point"),
         py::arg("bone_id") = -1, py::arg("skin_id") = -1, py::call_guard<py::gil_scoped_release>());
+  m.def("sample_plane",
+        [](const Volume& v, const SlicingPlane& p, const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
+           std::array<int, 2> size, bool nearest, float outside) {
+          std::vector<float> values;
+          {
+            py::gil_scoped_release release;
+            values = sample_plane(v, p, lo, hi, size[0], size[1], nearest, outside);
+          }
+          py::array_t<float> a({py::ssize_t(size[1]), py::ssize_t(size[0])});
+          std::copy(values.begin(), values.end(), a.mutable_data());
+          return a;
+        },
+        py::arg("volume"), py::arg("plane"), py::arg("lo"), py::arg("hi"), py::arg("size"), py::arg("nearest") = false,
+        py::arg("outside") = std::numeric_limits<float>::quiet_NaN(),
+        "The volume on a (height, width) grid of plane coordinates lo..hi (sample centres, row 0 at lo's t); "
+        "nearest for label volumes; outside the volume: `outside`.");
 
   py::class_<MuscleVolume>(m, "MuscleVolume", "Sparse muscle, tendon and fiber_direction grids.")
       .def_property_readonly("dims", [](const MuscleVolume& v) { return v.space().dims; })

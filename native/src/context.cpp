@@ -2,13 +2,16 @@
 // axis estimation the paper leaves as future work).
 #include <sinew/context.h>
 #include <sinew/error.h>
+#include <sinew/ray_sampling.h>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <string>
 
 namespace sinew {
 
@@ -282,6 +285,36 @@ RegionContext region_context(const Volume& labels, int region_id, const Eigen::V
     c.skin_distance[a] = march(dirs[a], skin_id);
   }
   return c;
+}
+
+std::vector<float> sample_plane(const Volume& volume, const SlicingPlane& plane, const Eigen::Vector2d& lo,
+                                const Eigen::Vector2d& hi, int width, int height, bool nearest, float outside) {
+  plane.validate();
+  if (width < 1 || height < 1 || std::int64_t(width) * height > (std::int64_t(1) << 26))
+    throw Error("sample_plane: the image must have 1 to 64 M pixels, got " + std::to_string(width) + " x " +
+                std::to_string(height));
+  if (volume.voxel_count() == 0) throw Error("sample_plane: the volume is empty");
+  const Eigen::Matrix4d to_index = volume.index_to_world.inverse();
+  std::vector<float> out(std::size_t(width) * height);
+  tbb::parallel_for(0, height, [&](int r) {
+    for (int c = 0; c < width; ++c) {
+      const Eigen::Vector2d st(lo.x() + (c + 0.5) * (hi.x() - lo.x()) / width,
+                               lo.y() + (r + 0.5) * (hi.y() - lo.y()) / height);
+      const Eigen::Vector3d p = (to_index * plane.to_world(st).homogeneous()).head<3>();
+      bool inside = true;
+      for (int a = 0; a < 3; ++a) inside = inside && p[a] >= -0.5 && p[a] <= double(volume.dims[a]) - 0.5;
+      float& o = out[std::size_t(r) * width + c];
+      if (!inside) o = outside;
+      else if (nearest) {
+        std::int64_t i[3];
+        for (int a = 0; a < 3; ++a) i[a] = std::clamp<std::int64_t>(std::llround(p[a]), 0, volume.dims[a] - 1);
+        o = volume.at(i[0], i[1], i[2]);
+      } else {
+        o = trilinear(volume, p);
+      }
+    }
+  });
+  return out;
 }
 
 }  // namespace sinew

@@ -242,3 +242,40 @@ TEST(LegCt, ContextAndPenetrationOnAThresholdedLabelVolume) {
   EXPECT_GT(std::count(r.hit_labels.begin(), r.hit_labels.end(), kBone), 0);
   EXPECT_NE(r.message.find("calf"), std::string::npos);
 }
+
+TEST(SamplePlane, LinearValuesAreExactAndOutsideIsMarked) {
+  // value = 2x + 3y + 5z (index space) on a volume with 2 mm voxels shifted to (10, 0, 0).
+  Volume v({8, 6, 5});
+  for (std::int64_t k = 0; k < 5; ++k)
+    for (std::int64_t j = 0; j < 6; ++j)
+      for (std::int64_t i = 0; i < 8; ++i) v.values[v.index(i, j, k)] = float(2 * i + 3 * j + 5 * k);
+  v.index_to_world.diagonal() << 2, 2, 2, 1;
+  v.index_to_world(0, 3) = 10;
+  // The plane z = 4 mm (k = 2), u along x, v along y, both in mm.
+  const SlicingPlane p{{10, 0, 4}, {1, 0, 0}, {0, 1, 0}};
+  const int w = 7, h = 5;
+  const auto s = sample_plane(v, p, {0, 0}, {14, 10}, w, h, false, -1.0f);
+  ASSERT_EQ(s.size(), std::size_t(w * h));
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const double x = (c + 0.5) * 2.0, y = (r + 0.5) * 2.0;  // mm from the plane origin
+      EXPECT_NEAR(s[std::size_t(r) * w + c], 2 * (x / 2) + 3 * (y / 2) + 5 * 2, 1e-4) << r << " " << c;
+    }
+  // Half the plane beyond the volume's x (index 7.5 = 25 mm): outside.
+  const auto far = sample_plane(v, p, {10, 0}, {30, 10}, 4, 1, false, -1.0f);
+  EXPECT_GE(far[0], 0.0f);
+  EXPECT_EQ(far[3], -1.0f);
+}
+
+TEST(SamplePlane, NearestKeepsLabelIdsAndBadSizesAreErrors) {
+  Volume v({4, 1, 1});
+  v.values = {1, 1, 4, 4};
+  const SlicingPlane p{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  // Between voxel 1 (id 1) and voxel 2 (id 4): trilinear invents 2.5, nearest keeps an id.
+  const auto lin = sample_plane(v, p, {1.0, -0.5}, {2.0, 0.5}, 1, 1, false, 0.0f);
+  const auto ids = sample_plane(v, p, {1.0, -0.5}, {2.2, 0.5}, 1, 1, true, 0.0f);
+  EXPECT_NEAR(lin[0], 2.5f, 1e-5);
+  EXPECT_EQ(ids[0], 4.0f);
+  EXPECT_THROW(sample_plane(v, p, {0, 0}, {1, 1}, 0, 3, false, 0.0f), Error);
+  EXPECT_THROW(sample_plane(v, SlicingPlane{{0, 0, 0}, {1, 0, 0}, {2, 0, 0}}, {0, 0}, {1, 1}, 2, 2, false, 0.0f), Error);
+}

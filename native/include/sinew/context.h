@@ -54,4 +54,11 @@ struct RegionContext {
 RegionContext region_context(const Volume& labels, int region_id, const Eigen::Vector3d& point,
                              int bone_id = -1, int skin_id = -1);
 
+// What a slicing plane cuts, for drawing on it: the volume's values on a width x height grid
+// of plane coordinates from `lo` to `hi` (sample centres, row 0 at lo.t, x fastest).
+// Trilinear for scalar volumes; `nearest` for label volumes (interpolated ids would invent
+// a third region at every boundary). Samples outside the volume take `outside`.
+std::vector<float> sample_plane(const Volume& volume, const SlicingPlane& plane, const Eigen::Vector2d& lo,
+                                const Eigen::Vector2d& hi, int width, int height, bool nearest, float outside);
+
 }  // namespace sinew
