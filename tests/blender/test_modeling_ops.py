@@ -185,6 +185,48 @@ def test_modeled_muscles_round_trip_through_a_session_file(classified, tmp_path)
     assert s.volume_object is not None and s.volume_object.data.grids.load()
 
 
+def slice_pixel(plane, st):
+    """The RGBA the plane's slice image shows at plane coordinates st (mm)."""
+    image = plane.data.materials[0].node_tree.nodes["slice"].image
+    w, h = image.size
+    xs = [v.co.x for v in plane.data.vertices]
+    ys = [v.co.y for v in plane.data.vertices]
+    c = int((st[0] - min(xs)) / (max(xs) - min(xs)) * w)
+    r = int((st[1] - min(ys)) / (max(ys) - min(ys)) * h)
+    px = np.array(image.pixels[:]).reshape(h, w, 4)
+    return px[r, c]
+
+
+def test_the_plane_shows_what_it_cuts(classified):
+    """The slice drawn on the plane: bone on the axis and muscle 7 mm off it in region
+    colours; the CT under its transfer function; after a move, Update slice paints anew."""
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    colour = {r.name: np.array(r.color) for r in scene.sinew.regions}
+    assert plane.display_type == "TEXTURED" and plane.sinew_muscle.slice_source == "LABELS"
+    assert slice_pixel(plane, (0.0, 7.0))[:3] == pytest.approx(colour["muscle"], abs=0.01)
+    assert slice_pixel(plane, (0.0, 0.0))[:3] == pytest.approx(colour["bone"], abs=0.01)
+    ct.sinew_ct.preset = "ct_muscle"  # the marking left the ramp showing air only
+    plane.sinew_muscle.slice_source = "CT"  # repaints through the property's update
+    from sinew.blender import materials, modeling_ops
+    from sinew.transfer import transfer_function
+    ramp = transfer_function(materials.get_transfer_function(ct.active_material))
+    for st, hu in (((0.0, 0.0), 1200.0), ((0.0, 7.0), 50.0)):  # the phantom's bone and muscle
+        expect = ramp.evaluate(np.array([hu], np.float32))[0]
+        # What the transfer function hides shows as the dark background.
+        shown = expect[:3] if expect[3] > 1e-3 else modeling_ops.SLICE_BACKGROUND[:3]
+        assert slice_pixel(plane, st)[:3] == pytest.approx(shown, abs=0.01), hu
+    assert ramp.evaluate(np.array([50.0], np.float32))[0, 3] > 0  # the muscle is shown
+    # Moved 9 mm along v the plane cuts mostly fat beyond the ring: muscle no longer at t = 7.
+    plane.sinew_muscle.slice_source = "LABELS"
+    plane.location += plane.matrix_world.to_3x3() @ Vector((0.0, 9.0, 0.0))
+    bpy.context.view_layer.update()
+    assert bpy.ops.sinew.update_slice() == {"FINISHED"}
+    assert not slice_pixel(plane, (0.0, 7.0))[:3] == pytest.approx(colour["muscle"], abs=0.01)
+    plane.sinew_muscle.slice_source = "NONE"
+    assert plane.display_type == "WIRE"
+
+
 def test_a_first_build_into_bone_is_refused_with_nothing_to_restore(classified):
     scene, ct = classified
     plane = add_plane(scene, ct)

@@ -13,8 +13,8 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from .. import SinewError, SlicingPlane, fit_contour, io, modeling, region_context
-from . import ct_object, label_object, muscle_object
+from .. import SinewError, SlicingPlane, fit_contour, io, modeling, region_context, sample_plane
+from . import ct_object, label_object, materials, muscle_object
 from .panels import find_ct, slicing_plane
 
 ACCEPTED = "sinew_accepted"  # a contour's last accepted control points (JSON), restored on refusal
@@ -90,6 +90,70 @@ def add_plane_object(context, ct_obj, plane, extent_min, extent_max, region_id, 
     return obj
 
 
+SLICE_BACKGROUND = (0.05, 0.05, 0.05, 1.0)  # outside the volume, unclassified, transparent
+
+
+def show_slice(context, plane_obj, ct_obj=None):
+    """Paints what the plane cuts onto it (DESIGN 5: drawing has context): the labels in
+    their region colours or the CT under its transfer function, one pixel a voxel."""
+    from ..transfer import transfer_function
+
+    s = plane_obj.sinew_muscle
+    ct_obj = ct_obj or find_ct(context)
+    mesh = plane_obj.data
+    if s.slice_source == "NONE" or ct_obj is None:
+        plane_obj.display_type = "WIRE"
+        return
+    plane = plane_of(plane_obj, ct_obj)
+    corners = np.array([v.co[:2] for v in mesh.vertices])
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    mm = (hi - lo) * np.array([np.linalg.norm(plane.u), np.linalg.norm(plane.v)])
+    size = np.clip(np.round(mm / min(ct_obj.sinew_ct.spacing)), 2, 4096).astype(int)
+    if s.slice_source == "LABELS":
+        ids = sample_plane(label_object.label_volume(context.scene, ct_obj), plane, lo, hi, size, True, 0.0)
+        palette = {r.region_id: (*r.color, 1.0) for r in context.scene.sinew.regions}
+        lut = np.array([palette.get(i, SLICE_BACKGROUND) for i in range(256)], np.float32)
+        rgba = lut[np.clip(np.rint(ids), 0, 255).astype(int)]
+    else:
+        values = sample_plane(io.cached_volume(ct_obj.sinew_ct.source), plane, lo, hi, size)
+        tf = transfer_function(materials.get_transfer_function(ct_obj.active_material))
+        rgba = tf.evaluate(np.nan_to_num(values, nan=-1e30).ravel()).reshape(*values.shape, 4)
+        rgba[(rgba[..., 3] <= 1e-3) | np.isnan(values)] = SLICE_BACKGROUND
+        rgba[..., 3] = 1.0
+    name = f"{plane_obj.name} slice"
+    image = bpy.data.images.get(name)
+    if image is None or tuple(image.size) != tuple(size):
+        if image is not None:
+            bpy.data.images.remove(image)
+        image = bpy.data.images.new(name, int(size[0]), int(size[1]), alpha=True)
+    image.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).ravel())  # row 0 at the bottom, as Blender's
+    image.update()
+    if not mesh.uv_layers:
+        uv = mesh.uv_layers.new(name="slice")
+        for loop in mesh.loops:
+            co = mesh.vertices[loop.vertex_index].co
+            uv.data[loop.index].uv = ((co.x - lo[0]) / (hi[0] - lo[0]), (co.y - lo[1]) / (hi[1] - lo[1]))
+    if not mesh.materials:
+        mesh.materials.append(_slice_material(name))
+    mesh.materials[0].node_tree.nodes["slice"].image = image
+    plane_obj.display_type = "TEXTURED"
+
+
+def _slice_material(name):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.name = "slice"
+    tex.interpolation = "Closest"  # voxels, not a blur of them
+    emit = nodes.new("ShaderNodeEmission")
+    out = nodes.new("ShaderNodeOutputMaterial")
+    links.new(tex.outputs["Color"], emit.inputs["Color"])
+    links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    return mat
+
+
 def add_contour(context, plane_obj, side, control_points):
     """Contour `side` (A/B) of the plane's muscle as a NURBS curve parented to the plane."""
     s = plane_obj.sinew_muscle
@@ -103,6 +167,7 @@ def add_contour(context, plane_obj, side, control_points):
     _set_nurbs(curve, [(x, y, 0.0, 1.0) for x, y in control_points])
     obj = bpy.data.objects.new(name, curve)
     obj.parent = plane_obj  # identity parent inverse: curve space is the plane's (s, t)
+    obj.show_in_front = True  # drawn over the plane's slice, like the plane over the CT
     obj["sinew_contour"] = side
     for c in plane_obj.users_collection:
         c.objects.link(obj)
@@ -177,6 +242,10 @@ def muscles_into_scene(context, session, ct_obj, volume):
         s.line_width_voxels = float(grid.get("line_width_voxels", s.line_width_voxels))
         for side, cp in zip("AB", cps):
             add_contour(context, obj, side, cp)
+        try:
+            show_slice(context, obj, ct_obj)
+        except SinewError:
+            obj.display_type = "WIRE"  # not classified yet: Update slice after classifying
 
 
 def _no_plane(op):
@@ -228,12 +297,35 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
             self.report({"ERROR"}, f"Sinew: no slicing plane: {e}")
             return {"CANCELLED"}
         obj = add_plane_object(context, ct, ctx.plane, ctx.box_min, ctx.box_max, rid, name)
+        show_slice(context, obj, ct)
+        space = context.space_data
+        if space is not None and space.type == "VIEW_3D" and space.shading.type == "SOLID":
+            space.shading.color_type = "TEXTURE"  # Solid shading shows the slice only so
         for o in context.selected_objects:
             o.select_set(False)
         obj.select_set(True)
         context.view_layer.objects.active = obj
         self.report({"INFO"}, f"Sinew: slicing plane through {ctx.voxel_count} {name} voxels, "
                               f"{ctx.box_max[0] - ctx.box_min[0]:.0f} mm along the long axis")
+        return {"FINISHED"}
+
+
+class SINEW_OT_update_slice(bpy.types.Operator):
+    """Paint again what the slicing plane cuts (after moving it, re-classifying or editing the transfer function)"""
+
+    bl_idname = "sinew.update_slice"
+    bl_label = "Update slice"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        plane_obj, ct = slicing_plane(context), find_ct(context)
+        if plane_obj is None or ct is None:
+            return _no_plane(self)
+        try:
+            show_slice(context, plane_obj, ct)
+        except SinewError as e:
+            self.report({"ERROR"}, f"Sinew: cannot show the slice: {e}")
+            return {"CANCELLED"}
         return {"FINISHED"}
 
 
@@ -327,6 +419,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_contours_from_strokes, SINEW_OT_build_muscle)
+CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_update_slice, SINEW_OT_contours_from_strokes,
+           SINEW_OT_build_muscle)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

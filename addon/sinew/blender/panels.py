@@ -153,6 +153,9 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
             return
         s = obj.sinew_muscle
         layout.label(text=obj.name, icon="MESH_PLANE")
+        row = layout.row(align=True)
+        row.prop(s, "slice_source", text="")
+        row.operator("sinew.update_slice", text="", icon="FILE_REFRESH")
         layout.prop(s, "muscle_name")
         layout.prop(s, "control_points")
         layout.operator("sinew.contours_from_strokes", icon="CURVE_NCURVE")

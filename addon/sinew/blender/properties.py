@@ -39,6 +39,17 @@ MUSCLE_KEYS = ("stations", "fiber_count", "thickness", "fiber_extent", "tendon_m
                "taper_radius", "upsample", "line_width_voxels")
 
 
+def _slice_changed(settings, context):
+    from . import modeling_ops  # the operators module imports this one
+
+    plane = settings.id_data
+    if plane.sinew_muscle.is_slicing_plane:
+        try:
+            modeling_ops.show_slice(context, plane)
+        except modeling_ops.SinewError:
+            plane.display_type = "WIRE"  # no classification to show: an outline
+
+
 class SinewMuscleSettings(bpy.types.PropertyGroup):
     """On a slicing plane object: the muscle drawn on it, its contours and its volume."""
 
@@ -49,6 +60,11 @@ class SinewMuscleSettings(bpy.types.PropertyGroup):
     contour_a: bpy.props.PointerProperty(type=bpy.types.Object, name="Contour A")
     contour_b: bpy.props.PointerProperty(type=bpy.types.Object, name="Contour B")
     volume_object: bpy.props.PointerProperty(type=bpy.types.Object, name="Muscle volume")
+    slice_source: bpy.props.EnumProperty(
+        name="Show on plane", default="LABELS", update=lambda self, ctx: _slice_changed(self, ctx), items=[
+            ("LABELS", "Labels", "The classification the plane cuts, in region colours"),
+            ("CT", "CT", "The CT the plane cuts, under its transfer function"),
+            ("NONE", "Nothing", "An outline only")])
     control_points: bpy.props.IntProperty(name="Control points", default=0, min=0, max=32,
                                           description="Per fitted contour; 0 picks from the stroke's length (4..10)")
     stations: bpy.props.IntProperty(name="Stations", default=128, min=4, max=2048,
