@@ -117,7 +117,9 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     # An accepted edit (outwards, still in the muscle ring) rebuilds the same volume object.
     a.data.splines[0].points[3].co = (0.0, 5.0, 0.0, 1.0)
     assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
-    assert s.volume_object == muscle and os.stat(vdb).st_mtime_ns != mtime
+    rebuilt = bpy.path.abspath(muscle.data.filepath)
+    assert s.volume_object == muscle and rebuilt != vdb and os.path.exists(rebuilt)
+    assert os.stat(vdb).st_mtime_ns == mtime  # the earlier build's file stays, for undo
     assert json.loads(a["sinew_accepted"])[3][1] == pytest.approx(5.0)
 
 

@@ -72,4 +72,28 @@ def test_model_panel_through_a_built_muscle():
     assert not errors, errors
 
 
+def test_ctrl_z_takes_a_build_back_with_its_muscle_volume():
+    """Undo after an edit and a build: the contour and the muscle volume are the earlier ones
+    (every build writes its own VDB, so the earlier file is still there)."""
+    window, area, region = uitest.view3d()
+    plane = next(o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane)
+    s = plane.sinew_muscle
+    first = s.volume_object.data.filepath
+    point = tuple(s.contour_a.data.splines[0].points[2].co)
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.context.view_layer.objects.active = plane
+        bpy.ops.ed.undo_push(message="the first build")  # the first test's calls pushed none
+        s.contour_a.data.splines[0].points[2].co = (point[0], point[1] - 1.0, 0.0, 1.0)
+        assert bpy.ops.sinew.build_muscle("EXEC_DEFAULT", True) == {"FINISHED"}
+    second = s.volume_object.data.filepath
+    assert second != first and os.path.exists(bpy.path.abspath(first))
+    yield 0.5
+    yield from uitest.key(window, region, "Z", ctrl=True)
+    yield 0.5
+    s = next(o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane).sinew_muscle  # undo remade the data
+    assert tuple(s.contour_a.data.splines[0].points[2].co) == tuple(point)
+    assert s.volume_object.data.filepath == first
+    assert s.volume_object.data.grids.load() and not errors, errors
+
+
 uitest.run(globals())

@@ -402,7 +402,12 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
             self.report({"ERROR"}, f"Sinew: cannot build the muscle: {e}")
             return {"CANCELLED"}
         context.window_manager.progress_update(1)
-        vdb = os.path.join(ct_object.cache_dir(), f"{bpy.path.clean_name(plane_obj.name)}_muscle.vdb")
+        # A new file for every build: Ctrl+Z gives the volume object its previous file back,
+        # which must still hold the previous muscle.
+        base, n = os.path.join(ct_object.cache_dir(), f"{bpy.path.clean_name(plane_obj.name)}_muscle"), 1
+        while os.path.exists(f"{base}.{n:03d}.vdb"):
+            n += 1
+        vdb = f"{base}.{n:03d}.vdb"
         try:
             result = modeling.model_muscle(muscle_entry(plane_obj, ct), ct_volume, labels, region_ids(scene), vdb,
                                            {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
