@@ -229,6 +229,40 @@ def test_the_plane_shows_what_it_cuts(classified):
     assert plane.display_type == "WIRE"
 
 
+def test_clone_and_delete_muscles(classified):
+    """The position editor's clone and delete: a clone is a second plane with copies of the
+    contours and settings, built on its own; delete removes a muscle and all it owns."""
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    annotate(scene, plane_strokes(plane))
+    s = plane.sinew_muscle
+    s.fiber_count, s.stations = 40, 32
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    assert bpy.ops.sinew.clone_muscle() == {"FINISHED"}
+    clone = bpy.context.active_object
+    c = clone.sinew_muscle
+    assert clone != plane and c.is_slicing_plane and c.muscle_name == "muscle 2"
+    assert (c.fiber_count, c.stations, c.region_id) == (40, 32, s.region_id) and c.volume_object is None
+    for mine, theirs in ((c.contour_a, s.contour_a), (c.contour_b, s.contour_b)):
+        assert mine.parent == clone and mine.data != theirs.data
+        assert control_points(mine) == pytest.approx(control_points(theirs))
+    assert clone.data.materials[0] != plane.data.materials[0]  # its own slice
+    # Turned 180 degrees about the long axis, the clone lies on the ring's other side.
+    clone.rotation_euler.rotate_axis("X", np.pi)
+    bpy.context.view_layer.update()
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    assert c.volume_object is not None and c.volume_object != s.volume_object
+
+    owned = [plane, s.contour_a, s.contour_b, s.volume_object]
+    names = [o.name for o in owned]
+    bpy.context.view_layer.objects.active = plane
+    assert bpy.ops.sinew.delete_muscle() == {"FINISHED"}
+    assert not any(n in bpy.data.objects for n in names)
+    assert [o for o in scene.objects if o.sinew_muscle.is_slicing_plane] == [clone]
+    assert c.volume_object.name in scene.objects  # the clone keeps its muscle
+
+
 def test_a_first_build_into_bone_is_refused_with_nothing_to_restore(classified):
     scene, ct = classified
     plane = add_plane(scene, ct)

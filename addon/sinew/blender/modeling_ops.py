@@ -329,6 +329,81 @@ class SINEW_OT_update_slice(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _copy_settings(src, dst):
+    for key in src.bl_rna.properties.keys():
+        if key not in ("rna_type", "name", "contour_a", "contour_b", "volume_object"):
+            setattr(dst, key, getattr(src, key))
+
+
+class SINEW_OT_clone_muscle(bpy.types.Operator):
+    """Copy the slicing plane's muscle: a new plane with copies of its contours and settings (move it, then build)"""
+
+    bl_idname = "sinew.clone_muscle"
+    bl_label = "Clone muscle"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        plane_obj, ct = slicing_plane(context), find_ct(context)
+        if plane_obj is None or ct is None:
+            return _no_plane(self)
+        src = plane_obj.sinew_muscle
+        mesh = plane_obj.data.copy()
+        mesh.materials.clear()  # the clone paints its own slice
+        clone = bpy.data.objects.new(plane_obj.name, mesh)
+        clone.matrix_world = plane_obj.matrix_world
+        clone.display_type, clone.show_in_front, clone.hide_render = "WIRE", True, True
+        for c in plane_obj.users_collection:
+            c.objects.link(clone)
+        _copy_settings(src, clone.sinew_muscle)
+        names = {o.sinew_muscle.muscle_name for o in slicing_planes(context.scene)}
+        n = 2
+        while f"{src.muscle_name} {n}" in names:
+            n += 1
+        clone.sinew_muscle.muscle_name = f"{src.muscle_name} {n}"
+        for side, c in (("A", src.contour_a), ("B", src.contour_b)):
+            if c is not None:
+                add_contour(context, clone, side, [p[:2] for p in _control_points(c)])
+        try:
+            show_slice(context, clone, ct)
+        except SinewError:
+            pass  # an outline until classified
+        for o in context.selected_objects:
+            o.select_set(False)
+        clone.select_set(True)
+        context.view_layer.objects.active = clone
+        self.report({"INFO"}, f"Sinew: {clone.sinew_muscle.muscle_name} cloned from {src.muscle_name}: move it, then build")
+        return {"FINISHED"}
+
+
+class SINEW_OT_delete_muscle(bpy.types.Operator):
+    """Delete the slicing plane's muscle: the plane, its contours, its muscle volume and slice"""
+
+    bl_idname = "sinew.delete_muscle"
+    bl_label = "Delete muscle"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        plane_obj = slicing_plane(context)
+        if plane_obj is None:
+            return _no_plane(self)
+        s = plane_obj.sinew_muscle
+        name = s.muscle_name
+        # Each of these objects owns its data, the plane its slice material and image.
+        ids = {plane_obj, plane_obj.data}
+        for obj in (s.contour_a, s.contour_b, s.volume_object):
+            if obj is not None:
+                ids |= {obj, obj.data}
+        for mat in plane_obj.data.materials:
+            if mat is not None:
+                ids.add(mat)
+                tex = mat.node_tree.nodes.get("slice")
+                if tex is not None and tex.image is not None:
+                    ids.add(tex.image)
+        bpy.data.batch_remove(ids)
+        self.report({"INFO"}, f"Sinew: {name} deleted")
+        return {"FINISHED"}
+
+
 class SINEW_OT_contours_from_strokes(bpy.types.Operator):
     """Fit the last two strokes drawn (annotations or the active Grease Pencil object) as the muscle's contours on the slicing plane"""
 
@@ -425,6 +500,6 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
 
 
 CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_update_slice, SINEW_OT_contours_from_strokes,
-           SINEW_OT_build_muscle)
+           SINEW_OT_build_muscle, SINEW_OT_clone_muscle, SINEW_OT_delete_muscle)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

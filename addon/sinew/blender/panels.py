@@ -163,6 +163,9 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         for key in properties.MUSCLE_KEYS:
             col.prop(s, key)
         layout.operator("sinew.build_muscle", icon="PLAY")
+        row = layout.row(align=True)
+        row.operator("sinew.clone_muscle", icon="DUPLICATE")
+        row.operator("sinew.delete_muscle", icon="TRASH")
 
 
 CLASSES = (SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters, SINEW_PT_model)
