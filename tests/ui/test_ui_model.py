@@ -96,4 +96,59 @@ def test_ctrl_z_takes_a_build_back_with_its_muscle_volume():
     assert s.volume_object.data.grids.load() and not errors, errors
 
 
+
+def _drag_annotation(window, region, points):
+    """A stroke of the Annotate tool as a user draws it: the left button dragged."""
+    x0, y0 = points[0]
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + x0, y=region.y + y0)
+    yield 0.1
+    window.event_simulate(type="LEFTMOUSE", value="PRESS", x=region.x + x0, y=region.y + y0)
+    for x, y in points[1:]:
+        window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + x, y=region.y + y)
+        yield 0.02
+    window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=region.x + x, y=region.y + y)
+    yield 0.3
+
+
+def test_contours_from_strokes_drawn_with_the_annotate_tool():
+    """The whole gesture: look at the plane head-on, draw two annotation strokes along the
+    muscle with the mouse, and the contours lie where they were drawn (plane coordinates)."""
+    from bpy_extras import view3d_utils
+
+    window, area, region = uitest.view3d()
+    scene = bpy.context.scene
+    plane = next(o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane)
+    rv3d = area.spaces.active.region_3d
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        for o in bpy.context.selected_objects:
+            o.select_set(False)
+        plane.select_set(True)
+        bpy.context.view_layer.objects.active = plane
+        rv3d.view_perspective = "ORTHO"
+        rv3d.view_rotation = plane.matrix_world.to_quaternion()  # looking along -normal
+        bpy.ops.view3d.view_selected()
+        if scene.grease_pencil is not None:
+            scene.grease_pencil.clear()
+        bpy.ops.wm.tool_set_by_id(name="builtin.annotate")  # the toolbar's Annotate
+    yield 0.5
+    for t in (5.0, 8.0):
+        pts = []
+        for s in np.linspace(-18, 18, 25):
+            co = view3d_utils.location_3d_to_region_2d(region, rv3d, plane.matrix_world @ Vector((s, t, 0.0)))
+            pts.append((int(round(co.x)), int(round(co.y))))
+        yield from _drag_annotation(window, region, pts)
+    strokes = [st for layer in scene.grease_pencil.layers for f in layer.frames for st in f.strokes]
+    assert len(strokes) == 2, len(strokes)
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    s = plane.sinew_muscle
+    for c, t in ((s.contour_a, 5.0), (s.contour_b, 8.0)):
+        ts = [p.co[1] for p in c.data.splines[0].points]
+        ss = [p.co[0] for p in c.data.splines[0].points]
+        assert abs(np.mean(ts) - t) < 0.6 and max(ss) - min(ss) > 30, (t, ts, ss)
+    yield 0.3
+    uitest.screenshot("ui_model_strokes.png")
+    assert not errors, errors
+
+
 uitest.run(globals())
