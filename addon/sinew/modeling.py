@@ -228,13 +228,14 @@ def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volum
     volume raises SinewError naming the station and the regions hit, before anything is
     written; otherwise ``vdb_path`` gets the muscle, tendon and fiber_direction grids only
     (the CT and labels are shown by their own objects). Returns {"muscle": report item,
-    "muscle_volume": dims, voxel_size, active_voxels, tendon_voxels, bytes}."""
+    "muscle_volume": dims, voxel_size, active_voxels, tendon_voxels, bytes, "fibers": the
+    native FiberBundle (for a preview)}."""
     vol = _volume_settings({} if muscle_volume is None else muscle_volume)
     fibers, item = _model_entry({**entry, "on_collision": "error"}, 0, ct_volume, label_volume, regions)
     mv, dims, A = _voxelize([fibers], ct_volume, vol)
     _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0],
                              {"source_ct": ct_volume.source})
-    return {"muscle": item, "muscle_volume": _volume_report(mv, dims, A)}
+    return {"muscle": item, "muscle_volume": _volume_report(mv, dims, A), "fibers": fibers}
 
 
 def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):

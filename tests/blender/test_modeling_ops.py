@@ -102,6 +102,12 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     k, j, i = np.nonzero(grid.values)
     world = np.c_[i, j, k, np.ones(len(i))] @ np.asarray(grid.index_to_world).T
     assert (world[:, :3].mean(axis=0) - np.array(AXIS_MM)) @ np.array(v) == pytest.approx(7.0, abs=0.5)
+    # The fiber preview: curves along the fibers, in the muscle ring (4..10 mm off the axis).
+    preview = s.fibers_object
+    assert preview is not None and preview.hide_render and len(preview.data.splines) == 40
+    co = np.array([tuple(preview.matrix_world @ p.co.xyz) for sp in preview.data.splines for p in sp.points])
+    off_axis = np.hypot(co[:, 0] * 1e3 - AXIS_MM.x, co[:, 1] * 1e3 - AXIS_MM.y)
+    assert len(co) == 40 * 32 and 4.0 <= off_axis.min() and off_axis.max() <= 10.0
     accepted = json.loads(a["sinew_accepted"])
     assert [tuple(p) for p in accepted] == pytest.approx(control_points(a))
     mtime = os.stat(vdb).st_mtime_ns
@@ -254,7 +260,7 @@ def test_clone_and_delete_muscles(classified):
     assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
     assert c.volume_object is not None and c.volume_object != s.volume_object
 
-    owned = [plane, s.contour_a, s.contour_b, s.volume_object]
+    owned = [plane, s.contour_a, s.contour_b, s.volume_object, s.fibers_object]
     names = [o.name for o in owned]
     bpy.context.view_layer.objects.active = plane
     assert bpy.ops.sinew.delete_muscle() == {"FINISHED"}

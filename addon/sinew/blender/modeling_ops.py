@@ -331,7 +331,7 @@ class SINEW_OT_update_slice(bpy.types.Operator):
 
 def _copy_settings(src, dst):
     for key in src.bl_rna.properties.keys():
-        if key not in ("rna_type", "name", "contour_a", "contour_b", "volume_object"):
+        if key not in ("rna_type", "name", "contour_a", "contour_b", "volume_object", "fibers_object"):
             setattr(dst, key, getattr(src, key))
 
 
@@ -376,7 +376,7 @@ class SINEW_OT_clone_muscle(bpy.types.Operator):
 
 
 class SINEW_OT_delete_muscle(bpy.types.Operator):
-    """Delete the slicing plane's muscle: the plane, its contours, its muscle volume and slice"""
+    """Delete the slicing plane's muscle: the plane, its contours, its muscle volume, fiber preview and slice"""
 
     bl_idname = "sinew.delete_muscle"
     bl_label = "Delete muscle"
@@ -390,7 +390,7 @@ class SINEW_OT_delete_muscle(bpy.types.Operator):
         name = s.muscle_name
         # Each of these objects owns its data, the plane its slice material and image.
         ids = {plane_obj, plane_obj.data}
-        for obj in (s.contour_a, s.contour_b, s.volume_object):
+        for obj in (s.contour_a, s.contour_b, s.volume_object, s.fibers_object):
             if obj is not None:
                 ids |= {obj, obj.data}
         for mat in plane_obj.data.materials:
@@ -490,6 +490,8 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
             return self._refuse(plane_obj, e)
         for c in (s.contour_a, s.contour_b):
             c[ACCEPTED] = json.dumps(_control_points(c))
+        s.fibers_object = muscle_object.show_fibers(context, s.fibers_object, result["fibers"],
+                                                    f"{s.muscle_name} fibers", ct)
         s.volume_object = muscle_object.show_muscle(context, s.volume_object, vdb,
                                                     min(ct.sinew_ct.spacing) / s.upsample,
                                                     f"{s.muscle_name} volume", ct)

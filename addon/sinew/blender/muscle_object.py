@@ -2,6 +2,7 @@
 along the fibers (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of line illumination)."""
 
 import bpy
+import numpy as np
 
 from . import materials
 from .ct_object import MM_TO_M, load_grids
@@ -99,3 +100,28 @@ def _material(name, voxel_size):
     links.new(absorption.outputs[0], add.inputs[1])
     links.new(add.outputs[0], out.inputs["Volume"])
     return mat
+
+
+PREVIEW_FIBERS = 120  # fibers drawn in the viewport preview: enough to see the bundle's course
+
+
+def show_fibers(context, obj, bundle, name, ct_obj):
+    """A curve object drawing the fiber bundle (world mm, placed with the CT): a viewport
+    preview of the muscle's course, not rendered (the muscle volume is)."""
+    if obj is None or obj.name not in context.scene.objects:
+        curve = bpy.data.curves.new(name, "CURVE")
+        curve.dimensions = "3D"
+        obj = bpy.data.objects.new(name, curve)
+        obj.hide_render = True
+        obj.show_in_front = True
+        obj.color = MUSCLE_RED
+        context.scene.collection.objects.link(obj)
+    obj.matrix_world = ct_obj.matrix_world
+    curve = obj.data
+    curve.splines.clear()
+    points = bundle.points
+    for f in np.unique(np.linspace(0, len(points) - 1, min(PREVIEW_FIBERS, len(points))).astype(int)):
+        spline = curve.splines.new("POLY")
+        spline.points.add(len(points[f]) - 1)
+        spline.points.foreach_set("co", np.c_[points[f], np.ones(len(points[f]))].ravel())
+    return obj

@@ -60,6 +60,7 @@ class SinewMuscleSettings(bpy.types.PropertyGroup):
     contour_a: bpy.props.PointerProperty(type=bpy.types.Object, name="Contour A")
     contour_b: bpy.props.PointerProperty(type=bpy.types.Object, name="Contour B")
     volume_object: bpy.props.PointerProperty(type=bpy.types.Object, name="Muscle volume")
+    fibers_object: bpy.props.PointerProperty(type=bpy.types.Object, name="Fiber preview")
     slice_source: bpy.props.EnumProperty(
         name="Show on plane", default="LABELS", update=lambda self, ctx: _slice_changed(self, ctx), items=[
             ("LABELS", "Labels", "The classification the plane cuts, in region colours"),
