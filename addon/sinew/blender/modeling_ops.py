@@ -115,7 +115,11 @@ def show_slice(context, plane_obj, ct_obj=None):
         lut = np.array([palette.get(i, SLICE_BACKGROUND) for i in range(256)], np.float32)
         rgba = lut[np.clip(np.rint(ids), 0, 255).astype(int)]
     else:
-        values = sample_plane(io.cached_volume(ct_obj.sinew_ct.source), plane, lo, hi, size)
+        try:
+            ct_volume = io.cached_volume(ct_obj.sinew_ct.source)
+        except OSError as e:
+            raise SinewError(f"cannot read the CT {ct_obj.sinew_ct.source}: {e}") from None
+        values = sample_plane(ct_volume, plane, lo, hi, size)
         tf = transfer_function(materials.get_transfer_function(ct_obj.active_material))
         rgba = tf.evaluate(np.nan_to_num(values, nan=-1e30).ravel()).reshape(*values.shape, 4)
         rgba[(rgba[..., 3] <= 1e-3) | np.isnan(values)] = SLICE_BACKGROUND
@@ -297,7 +301,10 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
             self.report({"ERROR"}, f"Sinew: no slicing plane: {e}")
             return {"CANCELLED"}
         obj = add_plane_object(context, ct, ctx.plane, ctx.box_min, ctx.box_max, rid, name)
-        show_slice(context, obj, ct)
+        try:
+            show_slice(context, obj, ct)
+        except SinewError as e:
+            self.report({"WARNING"}, f"Sinew: the plane shows no slice: {e}")
         space = context.space_data
         if space is not None and space.type == "VIEW_3D" and space.shading.type == "SOLID":
             space.shading.color_type = "TEXTURE"  # Solid shading shows the slice only so
