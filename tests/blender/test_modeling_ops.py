@@ -228,9 +228,12 @@ def test_the_plane_shows_what_it_cuts(classified):
     # Moved 9 mm along v the plane cuts mostly fat beyond the ring: muscle no longer at t = 7.
     plane.sinew_muscle.slice_source = "LABELS"
     plane.location += plane.matrix_world.to_3x3() @ Vector((0.0, 9.0, 0.0))
-    bpy.context.view_layer.update()
-    assert bpy.ops.sinew.update_slice() == {"FINISHED"}
+    bpy.context.view_layer.update()  # the move repaints the slice (depsgraph handler)
     assert not slice_pixel(plane, (0.0, 7.0))[:3] == pytest.approx(colour["muscle"], abs=0.01)
+    plane.location -= plane.matrix_world.to_3x3() @ Vector((0.0, 9.0, 0.0))
+    bpy.context.view_layer.update()
+    assert slice_pixel(plane, (0.0, 7.0))[:3] == pytest.approx(colour["muscle"], abs=0.01)
+    assert bpy.ops.sinew.update_slice() == {"FINISHED"}
     plane.sinew_muscle.slice_source = "NONE"
     assert plane.display_type == "WIRE"
 

@@ -11,6 +11,7 @@ import os
 
 import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 from mathutils import Matrix, Vector
 
 from .. import SinewError, SlicingPlane, fit_contour, io, modeling, region_context, sample_plane
@@ -511,4 +512,40 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
 CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_update_slice, SINEW_OT_contours_from_strokes,
            SINEW_OT_build_muscle, SINEW_OT_clone_muscle, SINEW_OT_delete_muscle)
 
-register, unregister = bpy.utils.register_classes_factory(CLASSES)
+_painting = False  # show_slice's own changes must not set off the handler again
+
+
+@persistent
+def repaint_moved_planes(scene, depsgraph):
+    """A slicing plane moved, turned or scaled shows what it cuts now, as the user drags it."""
+    global _painting
+    if _painting:
+        return
+    moved = [u.id.original for u in depsgraph.updates
+             if u.is_updated_transform and isinstance(u.id, bpy.types.Object)
+             and u.id.original.sinew_muscle.is_slicing_plane and u.id.original.sinew_muscle.slice_source != "NONE"]
+    if not moved:
+        return
+    _painting = True
+    try:
+        for plane_obj in moved:
+            try:
+                show_slice(bpy.context, plane_obj)
+            except SinewError:
+                pass  # not classified (yet): the outline stays
+    finally:
+        _painting = False
+
+
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
+
+
+def register():
+    _register_classes()
+    bpy.app.handlers.depsgraph_update_post.append(repaint_moved_planes)
+
+
+def unregister():
+    if repaint_moved_planes in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.remove(repaint_moved_planes)
+    _unregister_classes()
