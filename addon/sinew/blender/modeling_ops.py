@@ -319,7 +319,7 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
 
 
 class SINEW_OT_update_slice(bpy.types.Operator):
-    """Paint again what the slicing plane cuts (after moving it, re-classifying or editing the transfer function)"""
+    """Paint again what the slicing plane cuts (after re-classifying or editing the transfer function; moves repaint by themselves)"""
 
     bl_idname = "sinew.update_slice"
     bl_label = "Update slice"
