@@ -196,7 +196,7 @@ void conjugate_gradients(Workspace& ws, int w, double tol) {
   inv_diag.resize(n);
   for (int i = 0; i < n; ++i) inv_diag[i] = 1.0 / L.diagonal[i];
   // Per chunk and column partial sums (two kinds), reduced in chunk order.
-  part.resize(std::size_t(chunks) * 2 * w);
+  part.assign(std::size_t(chunks) * 2 * w, 0.0);  // the workspace holds the previous call's
   auto reduce = [&](int kind, std::vector<double>& out) {
     out.assign(w, 0.0);
     for (int c = 0; c < chunks; ++c)
@@ -320,6 +320,7 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
     throw Error("harmonic classifier: labeled and unlabeled points differ in dimension");
   if (!XL.allFinite() || !XU.allFinite()) throw Error("harmonic classifier: features must be finite");
   if (!(p.sigma > 0)) throw Error("harmonic classifier: sigma must be positive");
+  if (p.knn < 1) throw Error("harmonic classifier: knn must be at least 1, got " + std::to_string(p.knn));
   for (int id : ids)
     if (id <= 0) throw Error("harmonic classifier: region ids must be positive, got " + std::to_string(id));
 
@@ -446,6 +447,7 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
   for (int q = 0; q < nu; ++q)
     if (labeled_root[find_root(parent, l + q)]) qrow[q] = nr++;
   for (int j = 0; j < u; ++j) row[j] = qrow[uniq[j]], res.reached[j] = row[j] >= 0;
+  if (nr == 0) return res;  // no unlabeled point shares a component with a labeled one
 
   // L_uu = D_uu - W_uu over the reached points; right-hand side W_ul f_l (row-major). In
   // multiclass mode the class scores of a reached point sum to one (L_uu 1 = W_ul 1), so

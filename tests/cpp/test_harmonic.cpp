@@ -213,11 +213,36 @@ TEST(Harmonic, ComponentsWithoutLabeledPointsStayUnlabeled) {
   }
 }
 
+TEST(Harmonic, NoReachedPointAfterAnOrdinarySolveOnTheSameThread) {
+  // The solver keeps its scratch between calls: a call whose unlabeled points are all cut
+  // off from the labeled ones must not see the previous call's sums.
+  const Problem ordinary = random_problem(12, 200, 3, 4);
+  HarmonicParams hp;
+  hp.dense_max = 0;
+  hp.knn = 6;
+  harmonic_classify(ordinary.XL, ordinary.ids, ordinary.XU, hp);
+  Eigen::MatrixXd XL(40, 3), XU(40, 3);
+  std::vector<int> ids;
+  for (int i = 0; i < 40; ++i) {
+    XL.row(i) = Eigen::RowVector3d(0.001 * i, 0, 0), ids.push_back(1 + i % 2);
+    XU.row(i) = Eigen::RowVector3d(1 + 0.001 * i, 1, 1);  // 1.7 apart: no kNN edge across
+  }
+  const HarmonicResult r = harmonic_classify(XL, ids, XU, hp);
+  EXPECT_TRUE(std::none_of(r.reached.begin(), r.reached.end(), [](bool b) { return b; }));
+  EXPECT_TRUE(std::all_of(r.labels.begin(), r.labels.end(), [](int l) { return l == 0; }));
+}
+
 TEST(Harmonic, BadInputGivesClearErrors) {
   Eigen::MatrixXd XL(2, 3), XU(1, 3), none(0, 3);
   XL << 0, 0, 0, 1, 1, 1;
   XU << 0.5, 0.5, 0.5;
   EXPECT_THROW(harmonic_classify(none, {}, XU), Error);
+  for (int knn : {0, -3}) {  // the sparse graph needs at least one neighbour a node
+    HarmonicParams hp;
+    hp.dense_max = 0;
+    hp.knn = knn;
+    EXPECT_THROW(harmonic_classify(XL, {1, 2}, XU, hp), Error) << knn;
+  }
   EXPECT_THROW(harmonic_classify(XL, {1, 1}, XU), Error);  // one region only
   EXPECT_THROW(harmonic_classify(XL, {1, 0}, XU), Error);
   XU(0, 0) = std::numeric_limits<double>::quiet_NaN();
