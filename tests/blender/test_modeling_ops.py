@@ -272,6 +272,47 @@ def test_clone_and_delete_muscles(classified):
     assert c.volume_object.name in scene.objects  # the clone keeps its muscle
 
 
+def test_broken_contours_and_sessions_are_reported_and_leave_the_scene(classified, tmp_path):
+    """A contour the user emptied does not stop Classify, makes Save session report it; a
+    session without muscles leaves the planes alone, one with a bad muscle changes nothing;
+    the entry keys the panel has no field for survive Load and Save."""
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    annotate(scene, plane_strokes(plane))
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    path = str(tmp_path / "good.json")
+    assert bpy.ops.sinew.save_session(filepath=path) == {"FINISHED"}
+    good = json.load(open(path))
+
+    a = plane.sinew_muscle.contour_a
+    a.data.splines.clear()
+    assert bpy.ops.sinew.classify() == {"FINISHED"}  # classifying needs no muscle
+    with pytest.raises(RuntimeError, match="session not saved: contour .* no longer a curve"):
+        bpy.ops.sinew.save_session(filepath=str(tmp_path / "broken.json"))
+    assert not os.path.exists(tmp_path / "broken.json")
+
+    def load(session, name):
+        p = str(tmp_path / name)
+        json.dump(session, open(p, "w"))
+        return bpy.ops.sinew.load_session(filepath=p)
+
+    planes = lambda: [o.name for o in scene.objects if o.sinew_muscle.is_slicing_plane]  # noqa: E731
+    before = planes()
+    assert load({k: v for k, v in good.items() if k not in ("muscles", "muscle_volume")}, "none.json") == {"FINISHED"}
+    assert planes() == before
+    bad = dict(good, marks=good["marks"][:2], muscles=[dict(good["muscles"][0], stations="many")])
+    with pytest.raises(RuntimeError, match="cannot load"):
+        load(bad, "bad.json")
+    assert planes() == before and len(scene.sinew.marks) == len(good["marks"])  # nothing changed
+
+    kept = dict(good, muscles=[dict(good["muscles"][0], on_collision="report", allowed_regions=["muscle", "fat"])])
+    assert load(kept, "kept.json") == {"FINISHED"}
+    again = str(tmp_path / "again.json")
+    assert bpy.ops.sinew.save_session(filepath=again) == {"FINISHED"}
+    entry = json.load(open(again))["muscles"][0]
+    assert entry["on_collision"] == "report" and entry["allowed_regions"] == ["muscle", "fat"]
+
+
 def test_a_first_build_into_bone_is_refused_with_nothing_to_restore(classified):
     scene, ct = classified
     plane = add_plane(scene, ct)

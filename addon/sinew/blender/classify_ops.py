@@ -15,10 +15,11 @@ from . import ct_object, label_object, materials, modeling_ops, regions
 from .panels import find_ct
 
 
-def scene_to_session(scene, ct_obj):
-    """The interactive state as a session dict (DESIGN 9)."""
+def scene_to_session(scene, ct_obj, muscles=True):
+    """The interactive state as a session dict (DESIGN 9); `muscles`: with the slicing
+    planes' muscles (classifying needs none of them)."""
     s = scene.sinew
-    return {
+    session = {
         "sinew_session": SCHEMA_VERSION,
         "volume": {"path": ct_obj.sinew_ct.source},
         "transfer_function": materials.get_transfer_function(ct_obj.active_material),
@@ -26,8 +27,10 @@ def scene_to_session(scene, ct_obj):
                     for r in s.regions],
         "marks": [regions.mark_to_session(m) for m in s.marks],
         "classification": {key: getattr(s, key) for key in regions.CLASSIFICATION_KEYS},
-        **modeling_ops.scene_muscles(scene, ct_obj),
     }
+    if muscles:
+        session.update(modeling_ops.scene_muscles(scene, ct_obj))
+    return session
 
 
 def session_into_scene(context, session, base_dir):
@@ -43,8 +46,9 @@ def session_into_scene(context, session, base_dir):
         ct = ct_object.import_ct(context, path, tf.get("preset", "ct_muscle"))
     materials.set_transfer_function(ct.active_material, tf)
     volume = io.cached_volume(ct.sinew_ct.source)
+    specs = modeling_ops.session_muscle_specs(session, volume)  # a bad muscle: nothing changed
     apply_session_state(scene, session, ct, volume)
-    modeling_ops.muscles_into_scene(context, session, ct, volume)
+    modeling_ops.muscles_into_scene(context, session, ct, specs)
     return ct
 
 
@@ -102,7 +106,7 @@ class SINEW_OT_classify(bpy.types.Operator):
         if not os.path.exists(ct.sinew_ct.source):
             self.report({"ERROR"}, f"Sinew: the CT file {ct.sinew_ct.source} is missing")
             return {"CANCELLED"}
-        session = scene_to_session(scene, ct)
+        session = scene_to_session(scene, ct, muscles=False)
         wm = context.window_manager
         wm.progress_begin(0, 2)
         t = time.perf_counter()
@@ -180,7 +184,11 @@ class SINEW_OT_save_session(bpy.types.Operator, ExportHelper):
         if ct is None:
             self.report({"ERROR"}, "Sinew: no CT volume in the scene")
             return {"CANCELLED"}
-        io.write_json(self.filepath, scene_to_session(context.scene, ct))
+        try:
+            io.write_json(self.filepath, scene_to_session(context.scene, ct))
+        except (SinewError, OSError) as e:
+            self.report({"ERROR"}, f"Sinew: session not saved: {e}")
+            return {"CANCELLED"}
         self.report({"INFO"}, f"Sinew: session saved to {self.filepath}")
         return {"FINISHED"}
 
@@ -197,7 +205,7 @@ class SINEW_OT_load_session(bpy.types.Operator, ImportHelper):
         try:
             session, base = load_session(self.filepath)
             ct = session_into_scene(context, session, base)
-        except (SinewError, SpecError, OSError, KeyError, TypeError) as e:
+        except (SinewError, SpecError, OSError, KeyError, TypeError, ValueError) as e:
             self.report({"ERROR"}, f"Sinew: cannot load the session: {e}")
             return {"CANCELLED"}
         context.view_layer.objects.active = ct

@@ -19,6 +19,7 @@ from . import ct_object, label_object, materials, muscle_object
 from .panels import find_ct, slicing_plane
 
 ACCEPTED = "sinew_accepted"  # a contour's last accepted control points (JSON), restored on refusal
+SESSION_KEYS = "sinew_session_keys"  # a loaded muscle entry's keys the panel has no field for (JSON)
 
 
 def _to_mm(ct_obj):
@@ -69,7 +70,13 @@ def _set_nurbs(curve, points):
 
 
 def _control_points(curve_obj):
-    return [tuple(p.co) for p in curve_obj.data.splines[0].points]
+    """The contour curve's control points (x, y, z, w); SinewError when the user has made it
+    something else (no spline, too few points, converted to a mesh)."""
+    data = curve_obj.data
+    if not isinstance(data, bpy.types.Curve) or not data.splines or len(data.splines[0].points) < 4:
+        raise SinewError(f"contour '{curve_obj.name}' is no longer a curve of 4 or more control points: "
+                         "draw its stroke again (Contours from strokes)")
+    return [tuple(p.co) for p in data.splines[0].points]
 
 
 def add_plane_object(context, ct_obj, plane, extent_min, extent_max, region_id, muscle_name):
@@ -198,6 +205,7 @@ def muscle_entry(plane_obj, ct_obj):
         "fiber_extent": s.fiber_extent,
         "tendon": {"mode": s.tendon_mode, "fraction": s.tendon_fraction, "taper_radius": s.taper_radius},
         "allowed_regions": [s.region_id],
+        **json.loads(plane_obj.get(SESSION_KEYS, "{}")),
     }
 
 
@@ -217,18 +225,43 @@ def scene_muscles(scene, ct_obj):
             "muscle_volume": {"upsample": first.upsample, "line_width_voxels": first.line_width_voxels}}
 
 
-def muscles_into_scene(context, session, ct_obj, volume):
-    """A session's `muscles` as slicing planes with their contour curves (replacing the
-    scene's); strokes are fitted as the native modeling does. Muscles are built on demand."""
+def remove_muscle(plane_obj):
+    """A slicing plane and all its muscle owns: contours, muscle volume, fiber preview and
+    slice (each of these objects owns its data, the plane its material and image)."""
+    s = plane_obj.sinew_muscle
+    ids = {plane_obj, plane_obj.data}
+    for obj in (s.contour_a, s.contour_b, s.volume_object, s.fibers_object):
+        if obj is not None:
+            ids |= {obj, obj.data}
+    for mat in plane_obj.data.materials:
+        if mat is not None:
+            ids.add(mat)
+            tex = mat.node_tree.nodes.get("slice")
+            if tex is not None and tex.image is not None:
+                ids.add(tex.image)
+    bpy.data.batch_remove(ids)
+
+
+def session_muscle_specs(session, volume):
+    """The native MuscleSpec of each of a session's `muscles` (strokes fitted as the native
+    modeling does), None without `muscles`; raises on a bad entry before anything changes."""
+    if "muscles" not in session:
+        return None
+    return [modeling.build_muscle(entry, i, volume, session.get("regions", []))
+            for i, entry in enumerate(session["muscles"])]
+
+
+def muscles_into_scene(context, session, ct_obj, specs):
+    """A session's muscles (`specs` from session_muscle_specs) as slicing planes with their
+    contour curves, replacing the scene's; None (no `muscles`) leaves the scene's alone.
+    Muscles are built on demand."""
+    if specs is None:
+        return
     scene = context.scene
     for o in slicing_planes(scene):
-        for c in (o.sinew_muscle.contour_a, o.sinew_muscle.contour_b):
-            if c is not None:
-                bpy.data.objects.remove(c)
-        bpy.data.objects.remove(o)
+        remove_muscle(o)
     ids = region_ids(scene)
-    for i, entry in enumerate(session.get("muscles", [])):
-        spec = modeling.build_muscle(entry, i, volume, session.get("regions", []))
+    for entry, spec in zip(session["muscles"], specs):
         plane = spec.contour_a.plane
         cps = [np.asarray(c.curve.control_points) for c in (spec.contour_a, spec.contour_b)]
         every = np.vstack(cps)
@@ -247,6 +280,8 @@ def muscles_into_scene(context, session, ct_obj, volume):
         s.line_width_voxels = float(grid.get("line_width_voxels", s.line_width_voxels))
         for side, cp in zip("AB", cps):
             add_contour(context, obj, side, cp)
+        # What the panel does not hold comes back when the session is saved again.
+        obj[SESSION_KEYS] = json.dumps({k: entry[k] for k in ("allowed_regions", "on_collision") if k in entry})
         try:
             show_slice(context, obj, ct_obj)
         except SinewError:
@@ -355,6 +390,12 @@ class SINEW_OT_clone_muscle(bpy.types.Operator):
         if plane_obj is None or ct is None:
             return _no_plane(self)
         src = plane_obj.sinew_muscle
+        contours = [(side, c) for side, c in (("A", src.contour_a), ("B", src.contour_b)) if c is not None]
+        try:
+            points = {side: [p[:2] for p in _control_points(c)] for side, c in contours}
+        except SinewError as e:
+            self.report({"ERROR"}, f"Sinew: cannot clone {src.muscle_name}: {e}")
+            return {"CANCELLED"}
         mesh = plane_obj.data.copy()
         mesh.materials.clear()  # the clone paints its own slice
         clone = bpy.data.objects.new(plane_obj.name, mesh)
@@ -368,9 +409,11 @@ class SINEW_OT_clone_muscle(bpy.types.Operator):
         while f"{src.muscle_name} {n}" in names:
             n += 1
         clone.sinew_muscle.muscle_name = f"{src.muscle_name} {n}"
-        for side, c in (("A", src.contour_a), ("B", src.contour_b)):
-            if c is not None:
-                add_contour(context, clone, side, [p[:2] for p in _control_points(c)])
+        for side, c in contours:
+            copy = add_contour(context, clone, side, points[side])
+            copy.matrix_local = c.matrix_local  # a contour object moved on its plane stays so
+        if SESSION_KEYS in plane_obj:
+            clone[SESSION_KEYS] = plane_obj[SESSION_KEYS]
         try:
             show_slice(context, clone, ct)
         except SinewError:
@@ -394,20 +437,8 @@ class SINEW_OT_delete_muscle(bpy.types.Operator):
         plane_obj = slicing_plane(context)
         if plane_obj is None:
             return _no_plane(self)
-        s = plane_obj.sinew_muscle
-        name = s.muscle_name
-        # Each of these objects owns its data, the plane its slice material and image.
-        ids = {plane_obj, plane_obj.data}
-        for obj in (s.contour_a, s.contour_b, s.volume_object, s.fibers_object):
-            if obj is not None:
-                ids |= {obj, obj.data}
-        for mat in plane_obj.data.materials:
-            if mat is not None:
-                ids.add(mat)
-                tex = mat.node_tree.nodes.get("slice")
-                if tex is not None and tex.image is not None:
-                    ids.add(tex.image)
-        bpy.data.batch_remove(ids)
+        name = plane_obj.sinew_muscle.muscle_name
+        remove_muscle(plane_obj)
         self.report({"INFO"}, f"Sinew: {name} deleted")
         return {"FINISHED"}
 
@@ -453,7 +484,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
     def _refuse(self, plane_obj, why):
         """Puts every contour back to its last accepted control points."""
         s = plane_obj.sinew_muscle
-        restored = [c for c in (s.contour_a, s.contour_b) if ACCEPTED in c]
+        restored = [c for c in (s.contour_a, s.contour_b) if ACCEPTED in c and isinstance(c.data, bpy.types.Curve)]
         for c in restored:
             _set_nurbs(c.data, json.loads(c[ACCEPTED]))
         back = "; the contours are back where they were last accepted" if restored else ""
@@ -494,7 +525,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         try:
             result = modeling.model_muscle(muscle_entry(plane_obj, ct), ct_volume, labels, region_ids(scene), vdb,
                                            {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
-        except (SinewError, ValueError, IndexError) as e:  # IndexError: a curve left without points
+        except (SinewError, ValueError) as e:
             return self._refuse(plane_obj, e)
         for c in (s.contour_a, s.contour_b):
             c[ACCEPTED] = json.dumps(_control_points(c))
