@@ -40,16 +40,34 @@ def load_volume(spec, base_dir, field="volume"):
 _volume_cache = {}
 
 
-def cached_volume(path, grid=None):
+def cached_volume(path, grid=None, like=None):
     """The volume at `path` (a VDB's `grid` when named), read once per file version:
     re-classifying after a click must not re-read the CT. One volume per grid name is kept,
-    so the CT and the label volume a muscle is checked against do not evict each other."""
-    key = (os.path.abspath(path), os.stat(path).st_mtime_ns)
+    so the CT and the label volume a muscle is checked against do not evict each other.
+    With `like`, the grid is placed in that volume's index space (see placed_like)."""
+    key = (os.path.abspath(path), os.stat(path).st_mtime_ns, id(like))
     hit = _volume_cache.get(grid)
     if hit is None or hit[0] != key:
         vol = _native.read_vdb(path, grid) if grid else _native.read_volume(path)
-        hit = _volume_cache[grid] = (key, vol)
+        hit = _volume_cache[grid] = (key, vol if like is None else placed_like(vol, like, path))
     return hit[1]
+
+
+def placed_like(volume, like, path=""):
+    """A volume read from a VDB (cropped to its active voxels) back in the index space of
+    `like`, whose voxel grid it was written on: 0 where it had no active voxel, so what
+    lies outside the classified box reads unclassified, not outside the CT."""
+    A, B = np.asarray(like.index_to_world), np.asarray(volume.index_to_world)
+    shift = np.linalg.solve(A, B[:, 3])[:3]
+    o = np.rint(shift).astype(int)
+    v = np.asarray(volume.values)
+    dims = np.asarray(like.dims)
+    if (not np.allclose(A[:3, :3], B[:3, :3], atol=1e-6) or not np.allclose(shift, o, atol=1e-3)
+            or (o < 0).any() or (o + np.asarray(v.shape[::-1]) > dims).any()):
+        raise SinewError(f"{path}: its grid does not lie on the voxels of {getattr(like, 'source', 'the CT')}")
+    full = np.zeros(tuple(dims[::-1]), np.float32)
+    full[o[2]:o[2] + v.shape[0], o[1]:o[1] + v.shape[1], o[0]:o[0] + v.shape[2]] = v
+    return _native.Volume(full, like.index_to_world, volume.units)
 
 
 def _metadata(volume, **extra):

@@ -85,7 +85,7 @@ def test_native_transfer_function_matches_color_ramp_evaluate(addon, small_ct, p
     assert np.abs(ours - blender).max() < 1e-4
 
 
-def test_cache_moves_beside_the_blend_on_save(addon, small_ct, tmp_path):
+def test_cache_is_copied_beside_the_blend_on_save(addon, small_ct, tmp_path):
     bpy.ops.sinew.import_ct(filepath=small_ct)
     vol = bpy.context.active_object.data
     temp_cache = bpy.path.abspath(vol.filepath)
@@ -94,7 +94,8 @@ def test_cache_moves_beside_the_blend_on_save(addon, small_ct, tmp_path):
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     moved = bpy.path.abspath(vol.filepath)
     assert os.path.dirname(moved) == str(tmp_path / "scene_sinew")
-    assert os.path.exists(moved) and not os.path.exists(temp_cache)
+    # Copied: undo steps from before the save still point at the unsaved scene's cache.
+    assert os.path.exists(moved) and os.path.exists(temp_cache)
     bpy.ops.wm.open_mainfile(filepath=blend)
     vol = bpy.data.volumes[0]
     assert vol.filepath.startswith("//")

@@ -144,12 +144,14 @@ def test_saving_keeps_the_label_and_muscle_caches_beside_the_blend(classified, t
     for name, old in caches.items():
         new = bpy.path.abspath(bpy.data.objects[name].data.filepath)
         assert os.path.dirname(new) == str(tmp_path / "model_sinew") and os.path.exists(new), name
-        assert not os.path.exists(old), name  # moved out of the temporary folder
+        assert os.path.exists(old), name  # copied: undo steps from before the save need it
     bpy.ops.wm.open_mainfile(filepath=blend)
     for name in caches:
         data = bpy.data.objects[name].data
         assert data.filepath.startswith("//") and data.grids.load(), name
     plane = next(o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane)
+    muscle = next(r for r in bpy.context.scene.sinew.regions if r.name == "muscle")
+    assert slice_pixel(plane, (0.0, 7.0))[:3] == pytest.approx(tuple(muscle.color), abs=0.01)  # packed
     bpy.context.view_layer.objects.active = plane
     assert bpy.ops.sinew.build_muscle() == {"FINISHED"}  # the label volume is found again
 
@@ -333,6 +335,7 @@ def test_slicing_plane_needs_a_classification_and_a_muscle_near_the_point(scene_
     before = set(bpy.data.objects.keys())
     with pytest.raises(RuntimeError, match="classify phantom first"):
         bpy.ops.sinew.add_slicing_plane(point=ct.matrix_world @ (AXIS_MM + Vector((7.0, 0.0, 0.0))))
+    assert set(bpy.data.objects.keys()) == before
     mark_phantom(scene, ct, cam)
     scene.sinew.fill_unseeded = True
     bpy.ops.sinew.classify()

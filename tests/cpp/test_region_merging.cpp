@@ -128,7 +128,10 @@ TEST(RegionMerging, SeedLabelVolumeActsAsItsSeeds) {
   const auto a = rm.run(seeds, p), b = rm.run_from_labels(labels, p);
   EXPECT_EQ(a.labels, b.labels);
   EXPECT_EQ(b.labels[v.index(5, 5, 5)], 0);
-  EXPECT_GT(std::count(b.labels.begin(), b.labels.end(), 2), 100);
+  // From two seed voxels the label volume run recovers the two tissues (x < 9: 1, else 2).
+  std::size_t right = 0;
+  for (std::size_t i = 0; i < v.voxel_count(); ++i) right += b.labels[i] == (i % 20 < 9 ? 1 : 2);
+  EXPECT_GT(double(right) / double(v.voxel_count()), 0.9);
   EXPECT_THROW(rm.run_from_labels(VoxelVector<std::uint8_t>(7, 0), p), Error);  // not one label per voxel
 }
 

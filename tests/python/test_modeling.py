@@ -256,3 +256,13 @@ def test_region_masks_vdb_carries_the_label_grid(tmp_path):
     np.testing.assert_allclose(np.asarray(back.index_to_world)[:3, 3], [11, 21, 31])
     np.testing.assert_array_equal(back.values, ids[1:5, 1:4, 1:3])
     assert sinew.read_vdb(path, "region_2").values.sum() == 12  # the masks are still there
+    # Placed back on the CT's voxels: the whole volume, 0 outside the classified box.
+    ct = sinew.Volume(np.zeros((6, 5, 4), np.float32), A, "HU")
+    placed = io.cached_volume(path, io.LABEL_GRID, like=ct)
+    assert list(placed.dims) == [4, 5, 6]
+    np.testing.assert_array_equal(placed.values, ids)
+    np.testing.assert_allclose(placed.index_to_world, A)
+    shifted = A.copy()
+    shifted[:3, 3] += 0.5  # half a voxel off: not the CT's grid
+    with pytest.raises(sinew.SinewError, match="does not lie on the voxels"):
+        io.placed_like(back, sinew.Volume(np.zeros((6, 5, 4), np.float32), shifted, ""))

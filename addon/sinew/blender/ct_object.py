@@ -1,5 +1,6 @@
 """Creating the CT Volume object and keeping its VDB cache next to the .blend."""
 
+import atexit
 import os
 import shutil
 import tempfile
@@ -97,14 +98,13 @@ def is_sinew_volume(obj):
 
 
 @persistent
-def move_caches_beside_blend(*_args):
+def copy_caches_beside_blend(*_args):
     """After a save, the VDB caches of Sinew's volumes (CT, labels, muscles) that live
-    elsewhere move (from the unsaved scene's folder) or are copied (any other file, such
-    as a batch's output) next to the .blend."""
+    elsewhere are copied next to the .blend."""
     if not bpy.data.filepath:
         return
     target = cache_dir()
-    moved = False
+    copied = False
     for vol in bpy.data.volumes:
         if not vol.filepath:
             continue
@@ -115,20 +115,25 @@ def move_caches_beside_blend(*_args):
             continue
         os.makedirs(target, exist_ok=True)
         dest = os.path.join(target, os.path.basename(path))
-        if os.path.dirname(path) == _unsaved_cache_dir():  # ours: move; anything else is the user's: copy
-            shutil.move(path, dest)
-        else:
-            shutil.copy2(path, dest)
+        # Copied, never moved: undo steps from before the save still point at the old file
+        # (ours, removed when Blender quits) and any other file is the user's.
+        shutil.copy2(path, dest)
         vol.filepath = bpy.path.relpath(dest)
-        moved = True
-    if moved:  # save again so the file stores the new relative paths
+        copied = True
+    if copied:  # save again so the file stores the new relative paths
         bpy.ops.wm.save_mainfile()
 
 
+def _remove_unsaved_cache():
+    shutil.rmtree(_unsaved_cache_dir(), ignore_errors=True)
+
+
 def register():
-    bpy.app.handlers.save_post.append(move_caches_beside_blend)
+    bpy.app.handlers.save_post.append(copy_caches_beside_blend)
+    atexit.register(_remove_unsaved_cache)  # the unsaved scene's caches go with the process
 
 
 def unregister():
-    if move_caches_beside_blend in bpy.app.handlers.save_post:
-        bpy.app.handlers.save_post.remove(move_caches_beside_blend)
+    if copy_caches_beside_blend in bpy.app.handlers.save_post:
+        bpy.app.handlers.save_post.remove(copy_caches_beside_blend)
+    atexit.unregister(_remove_unsaved_cache)

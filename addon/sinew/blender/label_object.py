@@ -92,7 +92,8 @@ def label_volume(scene, ct_obj):
     if obj is None:
         raise SinewError(f"classify {ct_obj.name} first: muscles are modeled against its label volume")
     try:
-        return io.cached_volume(bpy.path.abspath(obj.data.filepath), io.LABEL_GRID)
+        ct = io.cached_volume(ct_obj.sinew_ct.source)
+        return io.cached_volume(bpy.path.abspath(obj.data.filepath), io.LABEL_GRID, like=ct)
     except (SinewError, OSError) as e:
         raise SinewError(f"cannot read the label volume ({e}): classify {ct_obj.name} again") from None
 

@@ -116,7 +116,7 @@ def show_slice(context, plane_obj, ct_obj=None):
     corners = np.array([v.co[:2] for v in mesh.vertices])
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     mm = (hi - lo) * np.array([np.linalg.norm(plane.u), np.linalg.norm(plane.v)])
-    size = np.clip(np.round(mm / min(ct_obj.sinew_ct.spacing)), 2, 4096).astype(int)
+    size = np.clip(np.round(mm / min(ct_obj.sinew_ct.spacing)), 2, 1024).astype(int)  # repainted while dragged
     if s.slice_source == "LABELS":
         ids = sample_plane(label_object.label_volume(context.scene, ct_obj), plane, lo, hi, size, True, 0.0)
         palette = {r.region_id: (*r.color, 1.0) for r in context.scene.sinew.regions}
@@ -140,6 +140,7 @@ def show_slice(context, plane_obj, ct_obj=None):
         image = bpy.data.images.new(name, int(size[0]), int(size[1]), alpha=True)
     image.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).ravel())  # row 0 at the bottom, as Blender's
     image.update()
+    image.pack()  # a generated image is not saved with the .blend unless packed
     if not mesh.uv_layers:
         uv = mesh.uv_layers.new(name="slice")
         for loop in mesh.loops:
@@ -492,7 +493,6 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         return {"CANCELLED"}
 
     def execute(self, context):
-        scene = context.scene
         plane_obj, ct = slicing_plane(context), find_ct(context)
         if plane_obj is None or ct is None:
             return _no_plane(self)
@@ -564,6 +564,8 @@ def repaint_moved_planes(scene, depsgraph):
                 show_slice(bpy.context, plane_obj)
             except SinewError:
                 pass  # not classified (yet): the outline stays
+            except Exception as e:  # noqa: BLE001 - a handler must not raise on every redraw
+                print(f"Sinew: the slice of {plane_obj.name} was not repainted: {e}")
     finally:
         _painting = False
 
