@@ -46,6 +46,8 @@ class RegionMerging {
   // takes the finite value range. NaN voxels never merge and stay 0.
   RegionMerging(const Volume& volume, float value_low = 0, float value_high = 0);
 
+  // Throws on a seed outside the volume, an id outside 1..255, or a voxel seeded with two
+  // ids (a NaN voxel too); a seed on a NaN voxel is then dropped.
   RegionMergingResult run(const std::vector<Seed>& seeds, const RegionMergingParams& params = {}) const;
   // Seeds as a label volume (one id per voxel, 0: no seed), e.g. a previous run's labels.
   RegionMergingResult run_from_labels(VoxelVector<std::uint8_t> seed_labels, const RegionMergingParams& params = {}) const;
