@@ -140,7 +140,6 @@ def show_slice(context, plane_obj, ct_obj=None):
         image = bpy.data.images.new(name, int(size[0]), int(size[1]), alpha=True)
     image.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).ravel())  # row 0 at the bottom, as Blender's
     image.update()
-    image.pack()  # a generated image is not saved with the .blend unless packed
     if not mesh.uv_layers:
         uv = mesh.uv_layers.new(name="slice")
         for loop in mesh.loops:
@@ -570,15 +569,29 @@ def repaint_moved_planes(scene, depsgraph):
         _painting = False
 
 
+@persistent
+def pack_slices(*_args):
+    """Before a save: a generated image is stored in the .blend only when packed (packing
+    on every repaint while the plane is dragged would encode a PNG each time)."""
+    for obj in bpy.data.objects:
+        mat = obj.data.materials[0] if obj.sinew_muscle.is_slicing_plane and obj.data.materials else None
+        tex = mat.node_tree.nodes.get("slice") if mat is not None else None
+        if tex is not None and tex.image is not None and (tex.image.is_dirty or not tex.image.packed_file):
+            tex.image.pack()
+
+
+_HANDLERS = ((bpy.app.handlers.depsgraph_update_post, repaint_moved_planes), (bpy.app.handlers.save_pre, pack_slices))
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
 
 
 def register():
     _register_classes()
-    bpy.app.handlers.depsgraph_update_post.append(repaint_moved_planes)
+    for handlers, fn in _HANDLERS:
+        handlers.append(fn)
 
 
 def unregister():
-    if repaint_moved_planes in bpy.app.handlers.depsgraph_update_post:
-        bpy.app.handlers.depsgraph_update_post.remove(repaint_moved_planes)
+    for handlers, fn in _HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)
     _unregister_classes()
