@@ -170,6 +170,17 @@ def collision_message(pen, region_names):
     return f"{pen.message}: it runs into {', '.join(hit)}"
 
 
+def check_edit(entry, contour, control_point, ct, labels, regions):
+    """Whether moving one control point (contour 0 = a, 1 = b) to where ``entry`` has it keeps
+    the muscle in its allowed regions: only the stations that point moves are swept, so an
+    editor can ask on every mouse move. Returns (ok, message naming the collision or "")."""
+    spec = build_muscle(entry, 0, ct, regions)
+    shape = _native.build_shape(spec)
+    allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions, f"'{spec.name}' allowed_regions")
+    pen = _native.check_penetration(spec, shape, labels, allowed, contour, control_point)
+    return pen.ok, "" if pen.ok else collision_message(pen, {i: n for n, i in regions.items()})
+
+
 def _model_entry(entry, index, ct, labels, regions):
     """One ``muscles`` entry: shape, fibers and (with labels) the penetration check.
     Returns (fiber bundle, report item); on_collision "error" raises the named collision."""

@@ -315,6 +315,27 @@ def test_broken_contours_and_sessions_are_reported_and_leave_the_scene(classifie
     assert entry["on_collision"] == "report" and entry["allowed_regions"] == ["muscle", "fat"]
 
 
+def test_check_edit_sweeps_the_moved_control_point(classified):
+    """The contour editor's question on each mouse move: a control point in the muscle ring
+    passes, one moved into the bone is refused with the region named."""
+    from sinew import modeling
+    from sinew.blender import label_object, modeling_ops
+
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    annotate(scene, plane_strokes(plane))
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    labels = label_object.label_volume(scene, ct)
+    volume = sinew.io.cached_volume(ct.sinew_ct.source)
+    ids = modeling_ops.region_ids(scene)
+    a = plane.sinew_muscle.contour_a
+    ok, why = modeling.check_edit(modeling_ops.muscle_entry(plane, ct), 0, 3, volume, labels, ids)
+    assert ok and why == ""
+    a.data.splines[0].points[3].co = (0.0, 1.0, 0.0, 1.0)  # 1 mm off the axis: bone
+    ok, why = modeling.check_edit(modeling_ops.muscle_entry(plane, ct), 0, 3, volume, labels, ids)
+    assert not ok and "bone" in why
+
+
 def test_a_first_build_into_bone_is_refused_with_nothing_to_restore(classified):
     scene, ct = classified
     plane = add_plane(scene, ct)

@@ -151,4 +151,54 @@ def test_contours_from_strokes_drawn_with_the_annotate_tool():
     assert not errors, errors
 
 
+
+def test_dragging_a_control_point_into_the_bone_is_refused_as_it_happens():
+    """Edit contours: a control point dragged towards the bone stops where the muscle still
+    fits its region; one dragged within the ring follows the mouse; Esc ends."""
+    from bpy_extras import view3d_utils
+
+    window, area, region = uitest.view3d()
+    plane = next(o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane)
+    rv3d = area.spaces.active.region_3d
+    a = plane.sinew_muscle.contour_a  # drawn at t = 5 mm (the bone ends at 4, the ring at 10)
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.ops.wm.tool_set_by_id(name="builtin.select_box")
+        assert bpy.ops.sinew.edit_contour("INVOKE_DEFAULT") == {"RUNNING_MODAL"}
+    yield 0.3
+
+    def screen(st):
+        co = view3d_utils.location_3d_to_region_2d(region, rv3d, a.matrix_world @ Vector((st[0], st[1], 0.0)))
+        return region.x + int(round(co.x)), region.y + int(round(co.y))
+
+    def drag(start_st, end_st):
+        x, y = screen(start_st)
+        window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+        window.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+        for f in np.linspace(0, 1, 12)[1:]:
+            x, y = screen(np.array(start_st) + f * (np.array(end_st) - np.array(start_st)))
+            window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+            yield 0.05
+        window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+        yield 0.2
+
+    point = a.data.splines[0].points[2]
+    s0, t0 = point.co[0], point.co[1]
+    yield from drag((s0, t0), (s0, -3.0))  # through the bone
+    # It stopped where the contour (the B-spline the point pulls, not the point itself) still
+    # keeps the muscle in its region: short of the mouse, and a check of it there passes.
+    assert -2.5 < point.co[1] < t0, tuple(point.co)
+    from sinew import io, modeling
+    from sinew.blender import modeling_ops
+    ct = next(o for o in bpy.data.objects if o.sinew_ct.is_ct)
+    ok, why = modeling.check_edit(modeling_ops.muscle_entry(plane, ct), 0, 2, io.cached_volume(ct.sinew_ct.source),
+                                  label_object.label_volume(bpy.context.scene, ct),
+                                  modeling_ops.region_ids(bpy.context.scene))
+    assert ok, why
+    t1 = point.co[1]
+    yield from drag((s0, t1), (s0, 6.0))  # within the ring: followed
+    assert abs(point.co[1] - 6.0) < 0.3, tuple(point.co)
+    yield from uitest.key(window, region, "ESC")
+    assert not errors, errors
+
+
 uitest.run(globals())

@@ -12,10 +12,12 @@ import os
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
+from bpy_extras import view3d_utils
 from mathutils import Matrix, Vector
 
 from .. import SinewError, SlicingPlane, fit_contour, io, modeling, region_context, sample_plane
 from . import ct_object, label_object, materials, muscle_object
+from .marks import viewport_under_mouse
 from .panels import find_ct, slicing_plane
 
 ACCEPTED = "sinew_accepted"  # a contour's last accepted control points (JSON), restored on refusal
@@ -443,6 +445,118 @@ class SINEW_OT_delete_muscle(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class SINEW_OT_edit_contour(bpy.types.Operator):
+    """Drag contour control points on the slicing plane; a position that would push the muscle out of its region is refused as you drag. Esc or right click ends"""
+
+    bl_idname = "sinew.edit_contour"
+    bl_label = "Edit contours"
+    # No "UNDO": each drag pushes its own undo step (as marking does).
+    bl_options = {"REGISTER"}
+
+    PICK_PX = 15  # how near the mouse a control point must be to be picked
+
+    @classmethod
+    def poll(cls, context):
+        return context.area is not None and context.area.type == "VIEW_3D"
+
+    def invoke(self, context, event):
+        plane_obj, ct = slicing_plane(context), find_ct(context)
+        if plane_obj is None or ct is None:
+            return _no_plane(self)
+        s = plane_obj.sinew_muscle
+        if s.contour_a is None or s.contour_b is None:
+            self.report({"ERROR"}, "Sinew: the slicing plane has no contours yet (Contours from strokes)")
+            return {"CANCELLED"}
+        try:
+            self.labels = label_object.label_volume(context.scene, ct)
+            self.ct_volume = io.cached_volume(ct.sinew_ct.source)
+        except (SinewError, OSError) as e:
+            self.report({"ERROR"}, f"Sinew: cannot edit: {e}")
+            return {"CANCELLED"}
+        # By name: an undo step while editing re-reads the objects (see marks.py).
+        self.plane_name, self.ct_name = plane_obj.name, ct.name
+        self.dragging = None  # (contour index, point index, position before the drag)
+        context.window_manager.modal_handler_add(self)
+        self._status(context, "drag a control point of a contour")
+        return {"RUNNING_MODAL"}
+
+    def _status(self, context, text):
+        context.workspace.status_text_set(f"Sinew contours — {text}   LMB drag: move a control point   Esc/RMB: done")
+
+    def _objects(self):
+        plane_obj = bpy.data.objects.get(self.plane_name)
+        s = plane_obj.sinew_muscle
+        return plane_obj, bpy.data.objects.get(self.ct_name), (s.contour_a, s.contour_b)
+
+    def _pick(self, region, rv3d, x, y):
+        """The control point (contour, index) nearest the mouse within PICK_PX, or None."""
+        best, best_d = None, self.PICK_PX
+        for ci, c in enumerate(self._objects()[2]):
+            for pi, p in enumerate(c.data.splines[0].points):
+                co = view3d_utils.location_3d_to_region_2d(region, rv3d, c.matrix_world @ p.co.xyz)
+                if co is not None and (co - Vector((x, y))).length <= best_d:
+                    best, best_d = (ci, pi), (co - Vector((x, y))).length
+        return best
+
+    def _move(self, context, region, rv3d, x, y):
+        plane_obj, ct, contours = self._objects()
+        ci, pi, _ = self.dragging
+        c = contours[ci]
+        # Where the mouse ray meets the contour's plane (its local z = 0).
+        inv = c.matrix_world.inverted()
+        o = inv @ view3d_utils.region_2d_to_origin_3d(region, rv3d, (x, y))
+        d = inv.to_3x3() @ view3d_utils.region_2d_to_vector_3d(region, rv3d, (x, y))
+        if abs(d.z) < 1e-9:
+            return
+        hit = o - d * (o.z / d.z)
+        point = c.data.splines[0].points[pi]
+        before = tuple(point.co)
+        point.co = (hit.x, hit.y, 0.0, before[3])
+        try:
+            ok, why = modeling.check_edit(muscle_entry(plane_obj, ct), ci, pi, self.ct_volume, self.labels,
+                                          region_ids(context.scene))
+        except (SinewError, ValueError) as e:
+            ok, why = False, str(e)
+        if not ok:
+            point.co = before  # refused: the point stays where the muscle still fits
+            self._status(context, f"refused: {why}")
+        else:
+            self._status(context, f"contour {'AB'[ci]} point {pi}")
+
+    def modal(self, context, event):
+        if event.type in {"ESC", "RIGHTMOUSE"} and event.value == "PRESS":
+            if self.dragging is not None:  # a drag given up: back where it started
+                ci, pi, start = self.dragging
+                self._objects()[2][ci].data.splines[0].points[pi].co = start
+            context.workspace.status_text_set(None)
+            return {"FINISHED"}
+        view = viewport_under_mouse(context, event)
+        if event.type == "LEFTMOUSE" and event.value == "PRESS":
+            if view is None:
+                return {"PASS_THROUGH"}
+            area, region, rv3d = view
+            picked = self._pick(region, rv3d, event.mouse_x - region.x, event.mouse_y - region.y)
+            if picked is None:
+                return {"PASS_THROUGH"}  # not on a control point: the viewport's
+            ci, pi = picked
+            self.dragging = (ci, pi, tuple(self._objects()[2][ci].data.splines[0].points[pi].co))
+            return {"RUNNING_MODAL"}
+        if event.type == "MOUSEMOVE" and self.dragging is not None and view is not None:
+            area, region, rv3d = view
+            self._move(context, region, rv3d, event.mouse_x - region.x, event.mouse_y - region.y)
+            area.tag_redraw()
+            return {"RUNNING_MODAL"}
+        if event.type == "LEFTMOUSE" and event.value == "RELEASE" and self.dragging is not None:
+            self.dragging = None
+            bpy.ops.ed.undo_push(message="Move Sinew contour point")
+            return {"RUNNING_MODAL"}
+        return {"PASS_THROUGH"}
+
+    def cancel(self, context):
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+
 class SINEW_OT_contours_from_strokes(bpy.types.Operator):
     """Fit the last two strokes drawn (annotations or the active Grease Pencil object) as the muscle's contours on the slicing plane"""
 
@@ -540,7 +654,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
 
 
 CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_update_slice, SINEW_OT_contours_from_strokes,
-           SINEW_OT_build_muscle, SINEW_OT_clone_muscle, SINEW_OT_delete_muscle)
+           SINEW_OT_edit_contour, SINEW_OT_build_muscle, SINEW_OT_clone_muscle, SINEW_OT_delete_muscle)
 
 _painting = False  # show_slice's own changes must not set off the handler again
 

@@ -159,6 +159,7 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         layout.prop(s, "muscle_name")
         layout.prop(s, "control_points")
         layout.operator("sinew.contours_from_strokes", icon="CURVE_NCURVE")
+        layout.operator("sinew.edit_contour", icon="CURVE_BEZCURVE")
         col = layout.column(align=True)
         for key in properties.MUSCLE_KEYS:
             col.prop(s, key)
