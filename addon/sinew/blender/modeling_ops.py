@@ -290,6 +290,14 @@ def muscles_into_scene(context, session, ct_obj, specs):
             obj.display_type = "WIRE"  # not classified yet: Update slice after classifying
 
 
+def _select_only(context, obj):
+    """The new plane becomes what the Model panel works on."""
+    for o in context.selected_objects:
+        o.select_set(False)
+    obj.select_set(True)
+    context.view_layer.objects.active = obj
+
+
 def _no_plane(op):
     op.report({"ERROR"}, "Sinew: select a slicing plane (add one from the Model panel)")
     return {"CANCELLED"}
@@ -346,10 +354,7 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
         space = context.space_data
         if space is not None and space.type == "VIEW_3D" and space.shading.type == "SOLID":
             space.shading.color_type = "TEXTURE"  # Solid shading shows the slice only so
-        for o in context.selected_objects:
-            o.select_set(False)
-        obj.select_set(True)
-        context.view_layer.objects.active = obj
+        _select_only(context, obj)
         self.report({"INFO"}, f"Sinew: slicing plane through {ctx.voxel_count} {name} voxels, "
                               f"{ctx.box_max[0] - ctx.box_min[0]:.0f} mm along the long axis")
         return {"FINISHED"}
@@ -420,10 +425,7 @@ class SINEW_OT_clone_muscle(bpy.types.Operator):
             show_slice(context, clone, ct)
         except SinewError:
             pass  # an outline until classified
-        for o in context.selected_objects:
-            o.select_set(False)
-        clone.select_set(True)
-        context.view_layer.objects.active = clone
+        _select_only(context, clone)
         self.report({"INFO"}, f"Sinew: {clone.sinew_muscle.muscle_name} cloned from {src.muscle_name}: move it, then build")
         return {"FINISHED"}
 
