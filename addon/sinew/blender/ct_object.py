@@ -28,6 +28,16 @@ def _unsaved_cache_dir():
     return os.path.join(tempfile.gettempdir(), f"sinew-unsaved-{os.getpid()}")
 
 
+def new_cache_path(stem):
+    """A VDB path in the cache that no file has yet (<stem>.vdb, else <stem>.001.vdb, ...):
+    another object's cache, or an earlier state an undo step points at, is never overwritten."""
+    vdb = os.path.join(cache_dir(), f"{stem}.vdb")
+    n = 1
+    while os.path.exists(vdb):
+        vdb, n = os.path.join(cache_dir(), f"{stem}.{n:03d}.vdb"), n + 1
+    return vdb
+
+
 def load_grids(data, path):
     """Points Volume data at `path` and reads its grids again: Blender keeps the grids of a
     file rewritten under the same name unless they are unloaded first."""
@@ -38,10 +48,7 @@ def load_grids(data, path):
 
 def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
     """Writes the Cycles VDB cache of `volume` and links a Volume object shaded by `tf_spec`."""
-    vdb = os.path.join(cache_dir(), f"{name}.vdb")
-    base, n = vdb[:-4], 1
-    while os.path.exists(vdb):  # never overwrite another object's cache
-        vdb, n = f"{base}.{n:03d}.vdb", n + 1
+    vdb = new_cache_path(name)
     offset = io.write_blender_ct_vdb(volume, vdb)
     data = bpy.data.volumes.new(name)
     data.filepath = vdb

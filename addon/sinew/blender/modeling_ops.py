@@ -7,7 +7,6 @@ object's local (x, y) are the plane coordinates (s, t) of sinew.SlicingPlane, so
 contour curves, parented with an identity local matrix, hold (s, t) as control points."""
 
 import json
-import os
 
 import bpy
 import numpy as np
@@ -16,6 +15,7 @@ from bpy_extras import view3d_utils
 from mathutils import Matrix, Vector
 
 from .. import SinewError, SlicingPlane, fit_contour, io, modeling, region_context, sample_plane
+from ..transfer import transfer_function
 from . import ct_object, label_object, materials, muscle_object
 from .marks import viewport_under_mouse
 from .panels import find_ct, slicing_plane
@@ -86,17 +86,23 @@ def add_plane_object(context, ct_obj, plane, extent_min, extent_max, region_id, 
     (s0, t0), (s1, t1) = extent_min[:2], extent_max[:2]
     mesh = bpy.data.meshes.new("Slicing plane")
     mesh.from_pydata([(s0, t0, 0), (s1, t0, 0), (s1, t1, 0), (s0, t1, 0)], [], [(0, 1, 2, 3)])
-    obj = bpy.data.objects.new("Slicing plane", mesh)
     plane_to_mm = Matrix([(*plane.u, 0), (*plane.v, 0), (*plane.normal, 0), (*plane.origin, 1)]).transposed()
-    obj.matrix_world = ct_obj.matrix_world @ plane_to_mm
-    obj.display_type = "WIRE"
-    obj.show_in_front = True  # the outline stays visible inside the CT volume
-    obj.hide_render = True  # a drawing aid, not part of the picture
+    obj = _plane_object(mesh, ct_obj.matrix_world @ plane_to_mm, [context.scene.collection])
     s = obj.sinew_muscle
     s.is_slicing_plane = True
     s.region_id = region_id
     s.muscle_name = muscle_name
-    context.scene.collection.objects.link(obj)
+    return obj
+
+
+def _plane_object(mesh, matrix_world, collections):
+    obj = bpy.data.objects.new("Slicing plane", mesh)
+    obj.matrix_world = matrix_world
+    obj.display_type = "WIRE"  # until it shows a slice
+    obj.show_in_front = True  # the outline stays visible inside the CT volume
+    obj.hide_render = True  # a drawing aid, not part of the picture
+    for c in collections:
+        c.objects.link(obj)
     return obj
 
 
@@ -106,8 +112,6 @@ SLICE_BACKGROUND = (0.05, 0.05, 0.05, 1.0)  # outside the volume, unclassified, 
 def show_slice(context, plane_obj, ct_obj=None):
     """Paints what the plane cuts onto it (DESIGN 5: drawing has context): the labels in
     their region colours or the CT under its transfer function, one pixel a voxel."""
-    from ..transfer import transfer_function
-
     s = plane_obj.sinew_muscle
     ct_obj = ct_obj or find_ct(context)
     mesh = plane_obj.data
@@ -303,6 +307,24 @@ def _no_plane(op):
     return {"CANCELLED"}
 
 
+def _plane_with_contours(op, context):
+    """(slicing plane, CT) whose two contours are usable curves, or None after telling why."""
+    plane_obj, ct = slicing_plane(context), find_ct(context)
+    if plane_obj is None or ct is None:
+        _no_plane(op)
+        return None
+    s = plane_obj.sinew_muscle
+    if s.contour_a is None or s.contour_b is None:
+        op.report({"ERROR"}, "Sinew: the slicing plane has no contours yet (Contours from strokes)")
+        return None
+    try:
+        _control_points(s.contour_a), _control_points(s.contour_b)
+    except SinewError as e:
+        op.report({"ERROR"}, f"Sinew: {e}")
+        return None
+    return plane_obj, ct
+
+
 class SINEW_OT_add_slicing_plane(bpy.types.Operator):
     """Add a slicing plane through the muscle component near a point (the 3D cursor), along its long axis"""
 
@@ -405,11 +427,7 @@ class SINEW_OT_clone_muscle(bpy.types.Operator):
             return {"CANCELLED"}
         mesh = plane_obj.data.copy()
         mesh.materials.clear()  # the clone paints its own slice
-        clone = bpy.data.objects.new(plane_obj.name, mesh)
-        clone.matrix_world = plane_obj.matrix_world
-        clone.display_type, clone.show_in_front, clone.hide_render = "WIRE", True, True
-        for c in plane_obj.users_collection:
-            c.objects.link(clone)
+        clone = _plane_object(mesh, plane_obj.matrix_world, plane_obj.users_collection)
         _copy_settings(src, clone.sinew_muscle)
         names = {o.sinew_muscle.muscle_name for o in slicing_planes(context.scene)}
         n = 2
@@ -462,13 +480,10 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
         return context.area is not None and context.area.type == "VIEW_3D"
 
     def invoke(self, context, event):
-        plane_obj, ct = slicing_plane(context), find_ct(context)
-        if plane_obj is None or ct is None:
-            return _no_plane(self)
-        s = plane_obj.sinew_muscle
-        if s.contour_a is None or s.contour_b is None:
-            self.report({"ERROR"}, "Sinew: the slicing plane has no contours yet (Contours from strokes)")
+        found = _plane_with_contours(self, context)
+        if found is None:
             return {"CANCELLED"}
+        plane_obj, ct = found
         try:
             self.labels = label_object.label_volume(context.scene, ct)
             self.ct_volume = io.cached_volume(ct.sinew_ct.source)
@@ -612,7 +627,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         if plane_obj is None or ct is None:
             return _no_plane(self)
         s = plane_obj.sinew_muscle
-        if s.contour_a is None or s.contour_b is None:
+        if s.contour_a is None or s.contour_b is None:  # a broken contour is refused (and restored) below
             self.report({"ERROR"}, "Sinew: the slicing plane has no contours yet (Contours from strokes)")
             return {"CANCELLED"}
         wm = context.window_manager
@@ -633,10 +648,7 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         context.window_manager.progress_update(1)
         # A new file for every build: Ctrl+Z gives the volume object its previous file back,
         # which must still hold the previous muscle.
-        base, n = os.path.join(ct_object.cache_dir(), f"{bpy.path.clean_name(plane_obj.name)}_muscle"), 1
-        while os.path.exists(f"{base}.{n:03d}.vdb"):
-            n += 1
-        vdb = f"{base}.{n:03d}.vdb"
+        vdb = ct_object.new_cache_path(f"{bpy.path.clean_name(plane_obj.name)}_muscle")
         try:
             result = modeling.model_muscle(muscle_entry(plane_obj, ct), ct_volume, labels, region_ids(scene), vdb,
                                            {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
