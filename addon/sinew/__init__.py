@@ -19,13 +19,11 @@ from ._native import (  # noqa: E402,F401  (re-exported API)
     Classification,
     Contour,
     FiberBundle,
-    FileError,
     MuscleShape,
     MuscleSpec,
     MuscleVolume,
     PenetrationResult,
     RegionContext,
-    SinewError,
     SlicingPlane,
     TendonSettings,
     TransferFunction,
@@ -58,6 +56,8 @@ from ._native import (  # noqa: E402,F401  (re-exported API)
     write_nrrd,
     write_vdb,
 )
+
+from .errors import FileError, SessionError, SinewError, SpecError  # noqa: E402,F401
 
 __version__ = ".".join(map(str, bl_info["version"]))
 

@@ -3,8 +3,8 @@
 import argparse
 import sys
 
-from . import FileError, SinewError
-from .session import SessionError, load_session, run_session
+from .errors import REPORTED
+from .session import load_session, run_session
 
 
 def main(argv=None):
@@ -17,7 +17,7 @@ def main(argv=None):
     try:
         session, base = load_session(args.session)
         run_session(session, base, args.out)
-    except (SessionError, FileError, SinewError, ValueError) as e:
+    except REPORTED as e:
         print(f"sinew: error: {e}", file=sys.stderr)
         return 2
     return 0

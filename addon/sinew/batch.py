@@ -13,7 +13,7 @@ def main(argv):
         return 2
     import sinew
     from sinew.blender import batch
-    from sinew.transfer import SpecError
+    from sinew.errors import REPORTED
 
     try:
         sinew.register()
@@ -21,7 +21,7 @@ def main(argv):
         pass  # already registered (enabled as an add-on in these preferences)
     try:
         batch.run(argv[0])
-    except (SpecError, sinew.SinewError, OSError) as e:
+    except REPORTED as e:
         print(f"sinew: error: {e}", file=sys.stderr)
         return 2
     return 0

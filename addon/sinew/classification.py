@@ -12,23 +12,13 @@ import time
 
 import numpy as np
 
-from ._native import (Classification, SinewError, Volume, camera_rays, index_rays_to_world,
-                      sample_ray, write_vdb)
+from ._native import Classification, Volume, camera_rays, index_rays_to_world, sample_ray, write_vdb
+from .errors import SinewError
+from .fields import vec3 as _vec3
+from .parameters import CLASSIFICATION
 
-# The session file's "classification" defaults (DESIGN section 9). Other keys are passed to
-# the native classifier (see Classification.configure) and checked there.
-DEFAULTS = {"mode": "multiclass", "theta": 0.2, "srm_q": 1024, "brush_radius_px": 3}
-_PYTHON_KEYS = {"brush_radius_px"}
-
-
-def _vec3(value, field):
-    try:
-        v = np.asarray(value, dtype=float).reshape(3)
-    except (TypeError, ValueError):
-        raise SinewError(f"{field}: must be three numbers") from None
-    if not np.all(np.isfinite(v)):
-        raise SinewError(f"{field}: must be finite")
-    return v
+# The session file's "classification" keys are the native classifier's parameters (see
+# Classification.configure, which checks them); their defaults are its own.
 
 
 def _index_point_to_world(volume, p):
@@ -36,7 +26,7 @@ def _index_point_to_world(volume, p):
     return A[:3, :3] @ p + A[:3, 3]
 
 
-def mark_rays(mark, volume, brush_radius_px=DEFAULTS["brush_radius_px"], field="mark"):
+def mark_rays(mark, volume, brush_radius_px=CLASSIFICATION["brush_radius_px"], field="mark"):
     """World rays (origins, directions) of a session mark: a bare ray or a pixel + camera."""
     if not isinstance(mark, dict):
         raise SinewError(f"{field}: must be an object")
@@ -101,8 +91,7 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
     params: the session's "classification" object.
     """
     t_start = time.perf_counter()
-    p = dict(DEFAULTS)
-    p.update(params or {})
+    p = {**CLASSIFICATION, **(params or {})}
     if not regions:
         raise SinewError("classification: no regions defined")
     try:
@@ -113,7 +102,7 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
     if not marks:
         raise SinewError("classification: there are no marks (mark at least two regions)")
 
-    native = Classification(volume, ids, **{k: v for k, v in p.items() if k not in _PYTHON_KEYS})
+    native = Classification(volume, ids, **p)
     tf_index = {None: native.add_transfer_function(transfer_function)}
     summaries = []
     for i, mark in enumerate(marks):

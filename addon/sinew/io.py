@@ -1,5 +1,6 @@
 """Volume loading from session specs and atomic output writing (thin layer over _native)."""
 
+import contextlib
 import json
 import os
 import tempfile
@@ -7,8 +8,7 @@ import tempfile
 import numpy as np
 
 from . import _native
-from ._native import SinewError
-from .transfer import SpecError
+from .errors import SinewError, SpecError
 
 CT_GRID = "ct"
 LABEL_GRID = "label"
@@ -114,18 +114,31 @@ def write_region_masks_vdb(path, labels, region_ids, metadata):
     _native.write_vdb(path, masks + [(LABEL_GRID, labels, 0.0, False)], metadata)
 
 
-def write_json(path, obj):
-    """Writes JSON atomically: a temp file beside the target, then rename."""
+@contextlib.contextmanager
+def atomic_path(path):
+    """A temp file name beside `path` for the block to write: renamed onto `path` (after an
+    fsync) when the block succeeds, removed when it fails, so a reader never sees a partial
+    file and a failed write leaves the old one. Every output of Sinew's Python side is
+    written through it."""
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=d)
+    stem, ext = os.path.splitext(os.path.basename(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{stem}-", suffix=ext, dir=d)  # unique: writers never share it
+    os.close(fd)
     try:
         os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide the output from other users
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2)
-            f.write("\n")
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
+        with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def write_json(path, obj):
+    """Writes JSON atomically (atomic_path)."""
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        json.dump(obj, f, indent=2)
+        f.write("\n")

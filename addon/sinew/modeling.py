@@ -12,7 +12,11 @@ import time
 import numpy as np
 
 from . import _native
-from ._native import SinewError
+from .errors import SinewError
+from .fields import points as _points
+from .fields import vec3 as _vec3
+from .io import atomic_path
+from .parameters import MUSCLE, MUSCLE_VOLUME
 
 FIBERS_FORMAT = "sinew_fibers"
 FIBERS_VERSION = 1
@@ -22,23 +26,6 @@ _MUSCLE_KEYS = {
     "thickness", "fiber_extent", "tendon", "allowed_regions", "on_collision", "translate",
 }
 _VOLUME_KEYS = {"upsample", "line_width_voxels", "sigma_voxels", "threads", "density_window"}
-
-
-def _vec3(value, where):
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise SinewError(f"{where} must be three finite numbers, got {value!r}")
-    return arr
-
-
-def _points(value, where, dim=3):
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SinewError(f"{where} must be a list of [{', '.join('xyz'[:dim])}] points") from None
-    if arr.ndim != 2 or arr.shape[1] != dim:
-        raise SinewError(f"{where} must be a list of [{', '.join('xyz'[:dim])}] points")
-    return arr
 
 
 def _to_world(index_to_world, points, is_direction=False):
@@ -63,7 +50,7 @@ def _region_ids(names_or_ids, regions, where):
     return ids
 
 
-def build_muscle(entry, index, ct, regions):
+def build_muscle(entry, index, ct):
     """A native MuscleSpec from one session ``muscles`` entry (see model_session_muscles)."""
     if not isinstance(entry, dict):
         raise SinewError(f"muscles[{index}] must be an object")
@@ -88,7 +75,7 @@ def build_muscle(entry, index, ct, regions):
         v = _to_world(A, v[None], True)[0]
     plane = _native.SlicingPlane(origin, u, v)
 
-    n_ctrl = int(entry.get("control_points", 0))
+    n_ctrl = int(entry.get("control_points", MUSCLE["control_points"]))
     if "contours" in entry:
         contours = entry["contours"]
         if not isinstance(contours, list) or len(contours) != 2:
@@ -110,15 +97,16 @@ def build_muscle(entry, index, ct, regions):
             pts = [_to_world(A, p) for p in pts]
         spec = _native.muscle_from_strokes(name, plane, pts, n_ctrl)
 
-    spec.stations = int(entry.get("stations", 128))
-    spec.fiber_count = int(entry.get("fiber_count", 400))
-    spec.thickness = float(entry.get("thickness", 1.0))
-    spec.fiber_extent = float(entry.get("fiber_extent", 0.9))
+    spec.stations = int(entry.get("stations", MUSCLE["stations"]))
+    spec.fiber_count = int(entry.get("fiber_count", MUSCLE["fiber_count"]))
+    spec.thickness = float(entry.get("thickness", MUSCLE["thickness"]))
+    spec.fiber_extent = float(entry.get("fiber_extent", MUSCLE["fiber_extent"]))
     tendon = entry.get("tendon", {})
     if not isinstance(tendon, dict):
         raise SinewError(f"{where}: 'tendon' must be an object")
-    spec.tendon = _native.TendonSettings(str(tendon.get("mode", "rear")), float(tendon.get("fraction", 0.15)),
-                                         float(tendon.get("taper_radius", 3.0)))
+    tendon = {**MUSCLE["tendon"], **tendon}
+    spec.tendon = _native.TendonSettings(str(tendon["mode"]), float(tendon["fraction"]),
+                                         float(tendon["taper_radius"]))
     # Frames point up the volume's z.
     z = np.asarray(A)[:3, 2]
     spec.up = z / np.linalg.norm(z)
@@ -144,10 +132,8 @@ def write_fibers_json(path, bundles):
             "fibers": np.round(b.points, 4).tolist(),
             "tendon": b.tendon.astype(int).tolist(),
         })
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
         json.dump(doc, f, separators=(",", ":"))
-    os.replace(tmp, path)
 
 
 def read_fibers_json(path):
@@ -174,7 +160,7 @@ def check_edit(entry, contour, control_point, ct, labels, regions):
     """Whether moving one control point (contour 0 = a, 1 = b) to where ``entry`` has it keeps
     the muscle in its allowed regions: only the stations that point moves are swept, so an
     editor can ask on every mouse move. Returns (ok, message naming the collision or "")."""
-    spec = build_muscle(entry, 0, ct, regions)
+    spec = build_muscle(entry, 0, ct)
     shape = _native.build_shape(spec)
     allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions, f"'{spec.name}' allowed_regions")
     pen = _native.check_penetration(spec, shape, labels, allowed, contour, control_point)
@@ -184,7 +170,7 @@ def check_edit(entry, contour, control_point, ct, labels, regions):
 def _model_entry(entry, index, ct, labels, regions):
     """One ``muscles`` entry: shape, fibers and (with labels) the penetration check.
     Returns (fiber bundle, report item); on_collision "error" raises the named collision."""
-    spec = build_muscle(entry, index, ct, regions)
+    spec = build_muscle(entry, index, ct)
     shape = _native.build_shape(spec)
     _native.check_inside_volume(spec.name, shape, ct)
     fibers = _native.build_fibers(spec, shape)
@@ -217,9 +203,10 @@ def _volume_settings(vol):
 
 
 def _voxelize(bundles, ct, vol):
-    dims, A = _native.upsampled_space(ct, int(vol.get("upsample", 1)))
-    mv = _native.voxelize_fibers(bundles, dims, A, float(vol.get("line_width_voxels", 7.0)),
-                                 float(vol.get("sigma_voxels", 0.0)), int(vol.get("threads", 0)))
+    vol = {**MUSCLE_VOLUME, **vol}
+    dims, A = _native.upsampled_space(ct, int(vol["upsample"]))
+    mv = _native.voxelize_fibers(bundles, dims, A, float(vol["line_width_voxels"]),
+                                 float(vol["sigma_voxels"]), int(vol["threads"]))
     return mv, dims, A
 
 
@@ -261,15 +248,16 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
       contours        instead of strokes: two {"control_points": [[s,t], ...]} (plane
                       coordinates, >= 4): edited B-splines, clamped uniform cubic
       control_points  per fitted contour, 0 = automatic (default)
-      stations 128, fiber_count 400, thickness 1.0 (out-of-plane depth / in-plane half-width),
-      fiber_extent 0.9,
-      tendon          {"mode": "rear"|"both"|"taper"|"none", "fraction": 0.15, "taper_radius": 3.0}
+      stations, fiber_count, thickness (out-of-plane depth / in-plane half-width), fiber_extent
+      tendon          {"mode": "rear"|"both"|"taper"|"none", "fraction", "taper_radius" (mm)}
+                      (defaults: sinew.parameters.MUSCLE, from the native MuscleSpec)
       allowed_regions region names or ids the muscle may occupy (default ["muscle"]), used
                       when a label volume is given
       on_collision    "report" (default) or "error"
       translate       optional [dx,dy,dz] applied to the muscle
-    session["muscle_volume"] (optional): {"upsample": 1, "line_width_voxels": 7,
-      "sigma_voxels": 0 (= width / 5), "threads": 0 (all), "density_window": [0, 1500]}.
+    session["muscle_volume"] (optional): {"upsample", "line_width_voxels", "sigma_voxels"
+      (0 = width / 5), "threads" (0 = all), "density_window": [0, 1500]} (defaults:
+      sinew.parameters.MUSCLE_VOLUME, from the native VoxelizeSettings).
 
     Writes ``<out_dir>/muscles.vdb`` (grids muscle, tendon, fiber_direction, ct, density and
     label when label_volume is given) and ``<out_dir>/fibers.json`` (write_fibers_json).

@@ -8,10 +8,12 @@ across the window and alpha the opacity per voxel.
 CT_WINDOW = (-1024.0, 1500.0)
 
 
-def _stops_at_hu(points):
-    """Stops given at HU values, placed at their normalised position in CT_WINDOW."""
+def _preset(label, points):
+    """A LINEAR preset over CT_WINDOW from stops given at HU values (hu, r, g, b, a), placed at
+    their normalised position in the window."""
     lo, hi = CT_WINDOW
-    return [[(hu - lo) / (hi - lo), r, g, b, a] for hu, r, g, b, a in points]
+    return {"label": label, "window": list(CT_WINDOW), "interpolation": "LINEAR",
+            "stops": [[(hu - lo) / (hi - lo), r, g, b, a] for hu, r, g, b, a in points]}
 
 
 SKIN = (0.93, 0.72, 0.60)
@@ -21,40 +23,20 @@ BONE = (0.96, 0.94, 0.86)
 
 PRESETS = {
     # The body surface: everything denser than about -300 HU is skin-coloured and opaque.
-    "ct_skin": {
-        "label": "Skin",
-        "window": list(CT_WINDOW),
-        "interpolation": "LINEAR",
-        "stops": _stops_at_hu([(-1024, 0, 0, 0, 0), (-500, *SKIN, 0), (-250, *SKIN, 0.6),
-                               (1500, *SKIN, 0.9)]),
-    },
+    "ct_skin": _preset("Skin", [
+        (-1024, 0, 0, 0, 0), (-500, *SKIN, 0), (-250, *SKIN, 0.6), (1500, *SKIN, 0.9)]),
     # Soft tissue: fat faint and yellow, muscle red, bone a little, air clear.
-    "ct_muscle": {
-        "label": "Soft tissue / muscle",
-        "window": list(CT_WINDOW),
-        "interpolation": "LINEAR",
-        "stops": _stops_at_hu([(-1024, 0, 0, 0, 0), (-200, *FAT, 0), (-100, *FAT, 0.004),
-                               (-40, *FAT, 0.002), (10, *MUSCLE, 0.05), (60, *MUSCLE, 0.12),
-                               (150, *MUSCLE, 0.02), (300, *BONE, 0.2), (1500, *BONE, 0.8)]),
-    },
+    "ct_muscle": _preset("Soft tissue / muscle", [
+        (-1024, 0, 0, 0, 0), (-200, *FAT, 0), (-100, *FAT, 0.004), (-40, *FAT, 0.002), (10, *MUSCLE, 0.05),
+        (60, *MUSCLE, 0.12), (150, *MUSCLE, 0.02), (300, *BONE, 0.2), (1500, *BONE, 0.8)]),
     # Bone only.
-    "ct_bone": {
-        "label": "Bone",
-        "window": list(CT_WINDOW),
-        "interpolation": "LINEAR",
-        "stops": _stops_at_hu([(-1024, 0, 0, 0, 0), (180, *BONE, 0), (350, *BONE, 0.5),
-                               (1500, *BONE, 1.0)]),
-    },
+    "ct_bone": _preset("Bone", [
+        (-1024, 0, 0, 0, 0), (180, *BONE, 0), (350, *BONE, 0.5), (1500, *BONE, 1.0)]),
     # The demo's view of the leg: translucent skin, muscle, opaque bone.
-    "ct_skin_muscle_bone": {
-        "label": "Skin, muscle and bone",
-        "window": list(CT_WINDOW),
-        "interpolation": "LINEAR",
-        "stops": _stops_at_hu([(-1024, 0, 0, 0, 0), (-400, *SKIN, 0), (-250, *SKIN, 0.02),
-                               (-150, *FAT, 0.002), (-30, *FAT, 0.001), (15, *MUSCLE, 0.04),
-                               (60, *MUSCLE, 0.1), (160, *MUSCLE, 0.02), (250, *BONE, 0.3),
-                               (600, *BONE, 0.9), (1500, *BONE, 1.0)]),
-    },
+    "ct_skin_muscle_bone": _preset("Skin, muscle and bone", [
+        (-1024, 0, 0, 0, 0), (-400, *SKIN, 0), (-250, *SKIN, 0.02), (-150, *FAT, 0.002), (-30, *FAT, 0.001),
+        (15, *MUSCLE, 0.04), (60, *MUSCLE, 0.1), (160, *MUSCLE, 0.02), (250, *BONE, 0.3), (600, *BONE, 0.9),
+        (1500, *BONE, 1.0)]),
 }
 
 DEFAULT_PRESET = "ct_muscle"

@@ -8,13 +8,10 @@ import time
 from . import io
 from .classification import classify_session
 from .modeling import model_session_muscles
-from .transfer import SpecError, resolve_spec, transfer_function
+from .errors import SessionError
+from .transfer import resolve_spec, transfer_function
 
 SCHEMA_VERSION = 1
-
-
-class SessionError(SpecError):
-    """A session file that cannot be run; the message names the file or the bad field."""
 
 
 def load_session(path):

@@ -1,15 +1,8 @@
 """Transfer functions from their session-file form (a preset name or window + stops)."""
 
 from ._native import TransferFunction
+from .errors import SpecError
 from .presets import PRESETS
-
-
-class SpecError(ValueError):
-    """A malformed part of a session or transfer-function spec; `field` names where."""
-
-    def __init__(self, field, problem):
-        super().__init__(f"{field}: {problem}")
-        self.field = field
 
 
 def resolve_spec(spec, field="transfer_function"):

@@ -60,6 +60,7 @@ void configure(ClassificationParams& p, const py::kwargs& kw) {
     else if (k == "visible_only") s.visible_only = v.cast<bool>();
     else if (k == "min_group_samples") s.min_group_samples = v.cast<int>();
     else if (k == "min_observed_alpha") p.min_observed_alpha = v.cast<float>();
+    else if (k == "brush_radius_px") p.brush_radius_px = v.cast<double>();
     else if (k == "srm_q") p.merging.q = v.cast<double>();
     else if (k == "fill_unseeded") p.merging.fill_unseeded = v.cast<bool>();
     else if (k == "srm_coarse_q") p.coarse_q = v.cast<double>();
@@ -83,9 +84,27 @@ py::dict counts(const std::map<int, std::size_t>& m) {
   return d;
 }
 
+const char* mode_name(HarmonicParams::Mode m) {
+  return m == HarmonicParams::Mode::Paper ? "paper" : "multiclass";
+}
+
 }  // namespace
 
 void bind_classification(py::module_& m) {
+  m.def("classification_defaults",
+        [] {
+          const ClassificationParams p;
+          py::dict d;
+          d["mode"] = mode_name(p.harmonic.mode);
+          d["theta"] = p.harmonic.theta;
+          d["sigma"] = p.harmonic.sigma;
+          d["srm_q"] = p.merging.q;
+          d["srm_coarse_q"] = p.coarse_q;
+          d["fill_unseeded"] = p.merging.fill_unseeded;
+          d["brush_radius_px"] = p.brush_radius_px;
+          return d;
+        },
+        "The session's `classification` defaults, from the native parameter structs (their one source).");
   m.def("camera_rays",
         [](const std::string& type, Eigen::Vector3d origin, Eigen::Vector3d look_at, Eigen::Vector3d up,
            double fov_deg, double ortho_scale, std::array<int, 2> size, std::array<double, 2> pixel,

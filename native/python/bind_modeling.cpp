@@ -3,7 +3,10 @@
 #include "bindings.h"
 
 #include <sinew/context.h>
+#include <sinew/contour.h>
 #include <sinew/error.h>
+#include <sinew/muscle.h>
+#include <sinew/penetration.h>
 #include <sinew/voxelize.h>
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
@@ -62,6 +65,27 @@ const char* mode_name(TendonSettings::Mode m) {
 }  // namespace
 
 void bind_modeling(py::module_& m) {
+  m.def("muscle_defaults",
+        [] {
+          const MuscleSpec spec;
+          const VoxelizeSettings vox;
+          py::dict muscle, tendon, volume;
+          muscle["stations"] = spec.stations;
+          muscle["fiber_count"] = spec.fiber_count;
+          muscle["thickness"] = spec.thickness;
+          muscle["fiber_extent"] = spec.fiber_extent;
+          muscle["control_points"] = 0;  // fit_contour's: a count from the stroke's length
+          tendon["mode"] = mode_name(spec.tendon.mode);
+          tendon["fraction"] = spec.tendon.fraction;
+          tendon["taper_radius"] = spec.tendon.taper_radius;
+          muscle["tendon"] = tendon;
+          volume["upsample"] = vox.upsample;
+          volume["line_width_voxels"] = vox.line_width_voxels;
+          volume["sigma_voxels"] = vox.sigma_voxels;
+          volume["threads"] = vox.threads;
+          return py::make_tuple(muscle, volume);
+        },
+        "(a session `muscles` entry's defaults, `muscle_volume` defaults), from the native structs.");
   py::class_<SlicingPlane>(m, "SlicingPlane", "Plane through origin spanned by in-plane axes u, v (world).")
       .def(py::init([](const Eigen::Vector3d& o, const Eigen::Vector3d& u, const Eigen::Vector3d& v) {
              SlicingPlane p{o, u, v};
@@ -114,7 +138,8 @@ void bind_modeling(py::module_& m) {
       .def(py::init([](const std::string& mode, double fraction, double taper_radius) {
              return TendonSettings{parse_mode(mode), fraction, taper_radius};
            }),
-           py::arg("mode") = "rear", py::arg("fraction") = 0.15, py::arg("taper_radius") = 3.0)
+           py::arg("mode") = mode_name(TendonSettings{}.mode), py::arg("fraction") = TendonSettings{}.fraction,
+           py::arg("taper_radius") = TendonSettings{}.taper_radius)
       .def_property("mode", [](const TendonSettings& t) { return mode_name(t.mode); },
                     [](TendonSettings& t, const std::string& s) { t.mode = parse_mode(s); })
       .def_readwrite("fraction", &TendonSettings::fraction)
@@ -271,12 +296,13 @@ void bind_modeling(py::module_& m) {
         [](const std::vector<FiberBundle>& bundles, std::array<std::int64_t, 3> dims, const Eigen::Matrix4d& A,
            double width, double sigma, int threads) {
           VoxelSpace s{dims, A};
-          VoxelizeSettings st{width, sigma, threads};
+          VoxelizeSettings st;
+          st.line_width_voxels = width, st.sigma_voxels = sigma, st.threads = threads;
           py::gil_scoped_release release;
           return voxelize_fibers(bundles, s, st);
         },
-        py::arg("bundles"), py::arg("dims"), py::arg("index_to_world"), py::arg("line_width_voxels") = 7.0,
-        py::arg("sigma_voxels") = 0.0, py::arg("threads") = 0);
+        py::arg("bundles"), py::arg("dims"), py::arg("index_to_world"), py::arg("line_width_voxels") = VoxelizeSettings{}.line_width_voxels,
+        py::arg("sigma_voxels") = VoxelizeSettings{}.sigma_voxels, py::arg("threads") = VoxelizeSettings{}.threads);
   m.def("write_muscle_vdb",
         [](const std::string& path, const MuscleVolume& mv, std::shared_ptr<Volume> ct, std::shared_ptr<Volume> labels,
            const std::map<int, std::string>& regions, const std::vector<std::string>& muscles,

@@ -7,17 +7,26 @@ namespace py = pybind11;
 PYBIND11_MODULE(_native, m) {
   m.doc() = "Sinew native core: volumes, transfer functions, classification, muscle modeling";
   m.attr("__version__") = SINEW_VERSION;
-  // C++ errors surface as Python exceptions: FileError is also an OSError-like ValueError so
-  // callers can catch either the specific or the generic one.
-  static py::exception<sinew::Error> error(m, "SinewError", PyExc_RuntimeError);
-  static py::exception<sinew::FileError> file_error(m, "FileError", error.ptr());
+  // C++ errors surface as Python exceptions of one hierarchy rooted at SinewError (the
+  // sinew package adds SpecError and SessionError under it). FileError is also an OSError, so
+  // code that handles file trouble the Python way catches it too.
+  static py::handle error = PyErr_NewExceptionWithDoc(
+      "sinew._native.SinewError", "Base of every error Sinew raises.", PyExc_Exception, nullptr);
+  if (!error) throw py::error_already_set();
+  const py::tuple file_bases = py::make_tuple(error, py::handle(PyExc_OSError));
+  static py::handle file_error = PyErr_NewExceptionWithDoc(
+      "sinew._native.FileError", "A file that cannot be read or written as asked; the message names it.",
+      file_bases.ptr(), nullptr);
+  if (!file_error) throw py::error_already_set();
+  m.attr("SinewError") = error;
+  m.attr("FileError") = file_error;
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const sinew::FileError& e) {
-      file_error(e.what());
+      PyErr_SetString(file_error.ptr(), e.what());
     } catch (const sinew::Error& e) {
-      error(e.what());
+      PyErr_SetString(error.ptr(), e.what());
     }
   });
   sinew::py_bindings::bind_volume(m);

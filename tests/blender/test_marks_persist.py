@@ -180,7 +180,7 @@ def test_viewport_marks_round_trip_through_a_session_file(marked, tmp_path):
 
 def test_classification_parameters_round_trip_through_a_session_file(marked, tmp_path):
     """Every parameter of the Parameters panel is saved in the session and comes back."""
-    from sinew.blender.regions import CLASSIFICATION_KEYS
+    from sinew.blender.properties import CLASSIFICATION_KEYS
     scene, _ = marked
     changed = {"mode": "paper", "theta": 0.3, "sigma": 0.2, "srm_q": 512.0, "srm_coarse_q": 128.0,
                "brush_radius_px": 5.0, "fill_unseeded": True}

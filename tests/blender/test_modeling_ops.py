@@ -218,13 +218,13 @@ def test_the_plane_shows_what_it_cuts(classified):
     assert slice_pixel(plane, (0.0, 0.0))[:3] == pytest.approx(colour["bone"], abs=0.01)
     ct.sinew_ct.preset = "ct_muscle"  # the marking left the ramp showing air only
     plane.sinew_muscle.slice_source = "CT"  # repaints through the property's update
-    from sinew.blender import materials, modeling_ops
+    from sinew.blender import materials, slicing_plane
     from sinew.transfer import transfer_function
     ramp = transfer_function(materials.get_transfer_function(ct.active_material))
     for st, hu in (((0.0, 0.0), 1200.0), ((0.0, 7.0), 50.0)):  # the phantom's bone and muscle
         expect = ramp.evaluate(np.array([hu], np.float32))[0]
         # What the transfer function hides shows as the dark background.
-        shown = expect[:3] if expect[3] > 1e-3 else modeling_ops.SLICE_BACKGROUND[:3]
+        shown = expect[:3] if expect[3] > 1e-3 else slicing_plane.SLICE_BACKGROUND[:3]
         assert slice_pixel(plane, st)[:3] == pytest.approx(shown, abs=0.01), hu
     assert ramp.evaluate(np.array([50.0], np.float32))[0, 3] > 0  # the muscle is shown
     # Moved 9 mm along v the plane cuts mostly fat beyond the ring: muscle no longer at t = 7.
@@ -319,7 +319,9 @@ def test_check_edit_sweeps_the_moved_control_point(classified):
     """The contour editor's question on each mouse move: a control point in the muscle ring
     passes, one moved into the bone is refused with the region named."""
     from sinew import modeling
-    from sinew.blender import label_object, modeling_ops
+    from sinew.blender import label_object
+    from sinew.blender.scene_queries import region_ids
+    from sinew.blender.session_io import muscle_entry
 
     scene, ct = classified
     plane = add_plane(scene, ct)
@@ -327,12 +329,12 @@ def test_check_edit_sweeps_the_moved_control_point(classified):
     assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
     labels = label_object.label_volume(scene, ct)
     volume = sinew.io.cached_volume(ct.sinew_ct.source)
-    ids = modeling_ops.region_ids(scene)
+    ids = region_ids(scene)
     a = plane.sinew_muscle.contour_a
-    ok, why = modeling.check_edit(modeling_ops.muscle_entry(plane, ct), 0, 3, volume, labels, ids)
+    ok, why = modeling.check_edit(muscle_entry(plane, ct), 0, 3, volume, labels, ids)
     assert ok and why == ""
     a.data.splines[0].points[3].co = (0.0, 1.0, 0.0, 1.0)  # 1 mm off the axis: bone
-    ok, why = modeling.check_edit(modeling_ops.muscle_entry(plane, ct), 0, 3, volume, labels, ids)
+    ok, why = modeling.check_edit(muscle_entry(plane, ct), 0, 3, volume, labels, ids)
     assert not ok and "bone" in why
 
 

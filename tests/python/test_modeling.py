@@ -104,8 +104,8 @@ def test_edited_control_points_reproduce_the_fitted_muscle(ct, tmp_path):
     entry = session()["muscles"][0]
     edited = session(contours=contours)
     del edited["muscles"][0]["strokes"]
-    a = modeling.build_muscle(entry, 0, ct, {})
-    b = modeling.build_muscle(edited["muscles"][0], 0, ct, {})
+    a = modeling.build_muscle(entry, 0, ct)
+    b = modeling.build_muscle(edited["muscles"][0], 0, ct)
     fa = sinew.build_fibers(a, sinew.build_shape(a)).points
     fb = sinew.build_fibers(b, sinew.build_shape(b)).points
     np.testing.assert_allclose(fa, fb, atol=1e-9)
@@ -116,7 +116,7 @@ def test_edited_control_points_reproduce_the_fitted_muscle(ct, tmp_path):
     in_index = session(plane={"space": "index", "origin": idx(np.array([[181.0, 313.0, 330.0]]))[0].tolist(),
                               "u": [0, 0, 1], "v": [1, 0, 0]},
                        strokes=[idx(side(1)).tolist(), idx(side(-1)).tolist()])
-    c = modeling.build_muscle(in_index["muscles"][0], 0, ct, {})
+    c = modeling.build_muscle(in_index["muscles"][0], 0, ct)
     np.testing.assert_allclose(sinew.build_fibers(c, sinew.build_shape(c)).points, fa, atol=1e-6)
 
 

@@ -188,11 +188,12 @@ def test_dragging_a_control_point_into_the_bone_is_refused_as_it_happens():
     # keeps the muscle in its region: short of the mouse, and a check of it there passes.
     assert -2.5 < point.co[1] < t0, tuple(point.co)
     from sinew import io, modeling
-    from sinew.blender import modeling_ops
+    from sinew.blender.scene_queries import region_ids
+    from sinew.blender.session_io import muscle_entry
     ct = next(o for o in bpy.data.objects if o.sinew_ct.is_ct)
-    ok, why = modeling.check_edit(modeling_ops.muscle_entry(plane, ct), 0, 2, io.cached_volume(ct.sinew_ct.source),
+    ok, why = modeling.check_edit(muscle_entry(plane, ct), 0, 2, io.cached_volume(ct.sinew_ct.source),
                                   label_object.label_volume(bpy.context.scene, ct),
-                                  modeling_ops.region_ids(bpy.context.scene))
+                                  region_ids(bpy.context.scene))
     assert ok, why
     t1 = point.co[1]
     yield from drag((s0, t1), (s0, 6.0))  # within the ring: followed

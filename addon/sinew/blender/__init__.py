@@ -1,15 +1,47 @@
-"""Blender side of Sinew: properties, operators, panels. Loaded only inside Blender."""
+"""Blender side of Sinew: properties, operators, panels. Loaded only inside Blender.
 
-from . import classify_ops, ct_object, marks, modeling_ops, operators, panels, properties, regions
+The one place that registers everything: each module lists its classes (CLASSES) and, where
+it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers itself.
+Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
+materials, render, marks, slicing_plane, contours, session_io (helpers); import_ops,
+marking_ops, classify_ops, region_ops, session_ops, modeling_ops (operators); panels (UI).
+"""
 
-MODULES = (properties, regions, ct_object, operators, marks, classify_ops, modeling_ops, panels)
+import atexit
+
+import bpy
+
+from . import (caches, classify_ops, import_ops, marking_ops, marks, modeling_ops, panels, properties, region_ops,
+               session_ops, slicing_plane)
+
+CLASSES = (properties.CLASSES + import_ops.CLASSES + marking_ops.CLASSES + classify_ops.CLASSES
+           + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES + panels.CLASSES)
+HANDLERS = caches.HANDLERS + slicing_plane.HANDLERS
+MENUS = import_ops.MENUS
+
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
 
 
 def register():
-    for m in MODULES:
-        m.register()
+    _register_classes()
+    for owner, attr, group in properties.POINTERS:
+        setattr(owner, attr, bpy.props.PointerProperty(type=group))
+    for menu, entry in MENUS:
+        menu.append(entry)
+    for handlers, fn in HANDLERS:
+        handlers.append(fn)
+    marks.add_draw_handler()
+    atexit.register(caches.remove_unsaved_cache)
 
 
 def unregister():
-    for m in reversed(MODULES):
-        m.unregister()
+    atexit.unregister(caches.remove_unsaved_cache)
+    marks.remove_draw_handler()
+    for handlers, fn in HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)
+    for menu, entry in MENUS:
+        menu.remove(entry)
+    for owner, attr, _ in reversed(properties.POINTERS):
+        delattr(owner, attr)
+    _unregister_classes()

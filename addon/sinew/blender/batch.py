@@ -9,7 +9,8 @@ import bpy
 from .. import io
 from ..session import load_session, output_dir, run_session
 from ..transfer import resolve_spec
-from . import classify_ops, ct_object, label_object, materials, muscle_object, render
+from . import ct_object, label_object, materials, muscle_object, render
+from .session_io import apply_session_state
 
 
 def run(session_path, log=print):
@@ -22,7 +23,7 @@ def run(session_path, log=print):
     bpy.ops.wm.save_as_mainfile(filepath=blend)  # so the VDB cache goes beside it
     obj = ct_object.add_ct_object(bpy.context, volume, tf_spec, ct_object.ct_name(volume.source),
                                   tf_spec.get("preset", "CUSTOM"))
-    classify_ops.apply_session_state(scene, session, obj, volume)
+    apply_session_state(scene, session, obj, volume)
     settings = session.get("output", {}).get("render", {})
     size = settings.get("size", [800, 800])
     render.setup_cycles(scene, size, settings.get("samples", 32))

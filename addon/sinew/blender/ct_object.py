@@ -1,54 +1,21 @@
-"""Creating the CT Volume object and keeping its VDB cache next to the .blend."""
+"""The CT Volume object: its VDB cache written from the native volume, shaded by the
+transfer-function material, scaled from the file's millimetres to Blender's metres."""
 
-import atexit
 import os
-import shutil
-import tempfile
 
 import bpy
-from bpy.app.handlers import persistent
 
 from .. import io
-from . import materials, regions
+from ..presets import PRESETS
+from ..transfer import resolve_spec
+from . import caches, materials, regions
 
 MM_TO_M = 0.001  # one Blender unit is one metre; CT files are in millimetres
 
 
-def cache_dir():
-    """Beside the saved .blend (<name>_sinew/), or a temporary folder while unsaved."""
-    if bpy.data.filepath:
-        base = os.path.splitext(bpy.data.filepath)[0]
-        return base + "_sinew"
-    d = _unsaved_cache_dir()
-    os.makedirs(d, exist_ok=True)
-    return d
-
-
-def _unsaved_cache_dir():
-    return os.path.join(tempfile.gettempdir(), f"sinew-unsaved-{os.getpid()}")
-
-
-def new_cache_path(stem):
-    """A VDB path in the cache that no file has yet (<stem>.vdb, else <stem>.001.vdb, ...):
-    another object's cache, or an earlier state an undo step points at, is never overwritten."""
-    vdb = os.path.join(cache_dir(), f"{stem}.vdb")
-    n = 1
-    while os.path.exists(vdb):
-        vdb, n = os.path.join(cache_dir(), f"{stem}.{n:03d}.vdb"), n + 1
-    return vdb
-
-
-def load_grids(data, path):
-    """Points Volume data at `path` and reads its grids again: Blender keeps the grids of a
-    file rewritten under the same name unless they are unloaded first."""
-    data.grids.unload()
-    data.filepath = path
-    data.grids.load()
-
-
 def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
     """Writes the Cycles VDB cache of `volume` and links a Volume object shaded by `tf_spec`."""
-    vdb = new_cache_path(name)
+    vdb = caches.new_cache_path(name)
     offset = io.write_blender_ct_vdb(volume, vdb)
     data = bpy.data.volumes.new(name)
     data.filepath = vdb
@@ -73,8 +40,6 @@ def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
 
 
 def _preset_index(preset):
-    from ..presets import PRESETS
-
     keys = list(PRESETS) + ["CUSTOM"]
     return keys.index(preset if preset in keys else "CUSTOM")
 
@@ -85,8 +50,6 @@ def ct_name(path):
 
 def import_ct(context, path, preset):
     """Reads a CT natively, writes its VDB cache and adds the shaded Volume object."""
-    from ..transfer import resolve_spec
-
     wm = context.window_manager
     wm.progress_begin(0, 3)
     try:
@@ -98,49 +61,3 @@ def import_ct(context, path, preset):
     finally:
         wm.progress_end()
     return obj
-
-
-def is_sinew_volume(obj):
-    return obj.type == "VOLUME" and bool(obj.sinew_ct.is_ct or obj.get("sinew_labels") or obj.get("sinew_muscles"))
-
-
-@persistent
-def copy_caches_beside_blend(*_args):
-    """After a save, the VDB caches of Sinew's volumes (CT, labels, muscles) that live
-    elsewhere are copied next to the .blend."""
-    if not bpy.data.filepath:
-        return
-    target = cache_dir()
-    copied = False
-    for vol in bpy.data.volumes:
-        if not vol.filepath:
-            continue
-        path = os.path.normpath(bpy.path.abspath(vol.filepath))  # saving may have made it relative
-        if os.path.dirname(path) == target or not os.path.isfile(path):
-            continue
-        if not any(o.data == vol and is_sinew_volume(o) for o in bpy.data.objects):
-            continue
-        os.makedirs(target, exist_ok=True)
-        dest = os.path.join(target, os.path.basename(path))
-        # Copied, never moved: undo steps from before the save still point at the old file
-        # (ours, removed when Blender quits) and any other file is the user's.
-        shutil.copy2(path, dest)
-        vol.filepath = bpy.path.relpath(dest)
-        copied = True
-    if copied:  # save again so the file stores the new relative paths
-        bpy.ops.wm.save_mainfile()
-
-
-def _remove_unsaved_cache():
-    shutil.rmtree(_unsaved_cache_dir(), ignore_errors=True)
-
-
-def register():
-    bpy.app.handlers.save_post.append(copy_caches_beside_blend)
-    atexit.register(_remove_unsaved_cache)  # the unsaved scene's caches go with the process
-
-
-def unregister():
-    if copy_caches_beside_blend in bpy.app.handlers.save_post:
-        bpy.app.handlers.save_post.remove(copy_caches_beside_blend)
-    atexit.unregister(_remove_unsaved_cache)

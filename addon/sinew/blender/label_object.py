@@ -5,8 +5,10 @@ import os
 
 import bpy
 
-from .. import SinewError, io
-from . import ct_object, materials
+from .. import io
+from ..errors import REPORTED, SinewError
+from . import caches, materials
+from .ct_object import MM_TO_M
 
 
 def _region_nodes(mat):
@@ -94,7 +96,7 @@ def label_volume(scene, ct_obj):
     try:
         ct = io.cached_volume(ct_obj.sinew_ct.source)
         return io.cached_volume(bpy.path.abspath(obj.data.filepath), io.LABEL_GRID, like=ct)
-    except (SinewError, OSError) as e:
+    except REPORTED as e:
         raise SinewError(f"cannot read the label volume ({e}): classify {ct_obj.name} again") from None
 
 
@@ -103,7 +105,7 @@ def show_labels(context, ct_obj, label_volume, region_names):
     (replacing an earlier result)."""
     scene = context.scene
     regions = list(scene.sinew.regions)
-    path = os.path.join(ct_object.cache_dir(), f"{ct_obj.name}_labels.vdb")
+    path = os.path.join(caches.cache_dir(), f"{ct_obj.name}_labels.vdb")
     io.write_region_masks_vdb(path, label_volume, [r.region_id for r in regions],
                               {"generator": "sinew", "regions": region_names})
     obj = find_labels(scene, ct_obj)
@@ -113,12 +115,12 @@ def show_labels(context, ct_obj, label_volume, region_names):
         data.render.space = "WORLD"
         obj = bpy.data.objects.new(name, data)
         obj["sinew_labels"] = ct_obj.name
-        obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * ct_object.MM_TO_M
+        obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * MM_TO_M
         obj.matrix_world = ct_obj.matrix_world
         mat = bpy.data.materials.new(f"{name} colours")
         mat.use_nodes = True
         data.materials.append(mat)
         scene.collection.objects.link(obj)
-    ct_object.load_grids(obj.data, path)
+    caches.load_grids(obj.data, path)
     build_label_material(obj.active_material, regions, obj["sinew_voxel_size"])
     return obj

@@ -5,7 +5,8 @@ import bpy
 import numpy as np
 
 from . import materials
-from .ct_object import MM_TO_M, load_grids
+from .caches import load_grids
+from .ct_object import MM_TO_M
 
 MUSCLE_RED = (0.75, 0.10, 0.08, 1.0)
 TENDON_WHITE = (0.95, 0.93, 0.88, 1.0)

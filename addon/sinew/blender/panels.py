@@ -1,34 +1,12 @@
 """The sidebar tab "Sinew" in the 3D View."""
 
+import json
+
 import bpy
 
-from . import materials, properties, regions
-
-
-def active_ct(context):
-    obj = context.active_object
-    return obj if obj is not None and obj.type == "VOLUME" and obj.sinew_ct.is_ct else None
-
-
-def find_ct(context):
-    """The active CT volume, else the first one in the scene."""
-    return active_ct(context) or next(
-        (o for o in context.scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct), None)
-
-
-def slicing_plane(context):
-    """The slicing plane being worked on: the active object, the plane of the active contour,
-    a selected plane, else the scene's only one."""
-    def plane(o):
-        return o if o is not None and o.sinew_muscle.is_slicing_plane else None
-
-    obj = context.active_object
-    found = plane(obj) or (plane(obj.parent) if obj is not None else None)
-    found = found or next((o for o in context.selected_objects if plane(o)), None)
-    if found is None:
-        planes = [o for o in context.scene.objects if plane(o)]
-        found = planes[0] if len(planes) == 1 else None
-    return found
+from . import materials
+from .properties import CLASSIFICATION_KEYS, MUSCLE_KEYS
+from .scene_queries import active_ct, active_slicing_plane, find_ct
 
 
 class SidebarPanel:
@@ -87,8 +65,6 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
     bl_label = "Classify"
 
     def draw(self, context):
-        import json
-
         layout = self.layout
         s = context.scene.sinew
         if find_ct(context) is None:
@@ -133,7 +109,7 @@ class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
 
     def draw(self, context):
         s = context.scene.sinew
-        for p in regions.CLASSIFICATION_KEYS:
+        for p in CLASSIFICATION_KEYS:
             self.layout.prop(s, p)
 
 
@@ -147,7 +123,7 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
             layout.label(text="Import and classify a CT volume first")
             return
         layout.operator("sinew.add_slicing_plane", icon="MESH_PLANE")
-        obj = slicing_plane(context)
+        obj = active_slicing_plane(context)
         if obj is None:
             layout.label(text="Put the 3D cursor in a muscle, then add a plane")
             return
@@ -161,7 +137,7 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         layout.operator("sinew.contours_from_strokes", icon="CURVE_NCURVE")
         layout.operator("sinew.edit_contour", icon="CURVE_BEZCURVE")
         col = layout.column(align=True)
-        for key in properties.MUSCLE_KEYS:
+        for key in MUSCLE_KEYS:
             col.prop(s, key)
         layout.operator("sinew.build_muscle", icon="PLAY")
         row = layout.row(align=True)
@@ -170,5 +146,3 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
 
 
 CLASSES = (SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters, SINEW_PT_model)
-
-register, unregister = bpy.utils.register_classes_factory(CLASSES)

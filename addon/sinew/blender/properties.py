@@ -1,16 +1,18 @@
-"""Settings saved in the .blend: what Sinew knows about a CT Volume object."""
+"""Every setting Sinew saves in the .blend: the CT object's, the slicing plane's muscle, and
+the scene's regions, marks and classification parameters. Defaults come from
+sinew.parameters (the native parameter structs)."""
 
 import bpy
 
+from ..parameters import CLASSIFICATION, MUSCLE, MUSCLE_VOLUME
 from ..presets import PRESETS
+from ..transfer import resolve_spec
+from . import label_object, materials, regions, slicing_plane
+from ..errors import REPORTED
 
 
 def _apply_preset(self, context):
-    from ..transfer import resolve_spec
-    from . import materials
-
-    obj = self.id_data
-    mat = obj.active_material
+    mat = self.id_data.active_material
     if self.preset != "CUSTOM" and materials.ramp_node(mat):
         materials.set_transfer_function(mat, resolve_spec(self.preset))
 
@@ -40,14 +42,15 @@ MUSCLE_KEYS = ("stations", "fiber_count", "thickness", "fiber_extent", "tendon_m
 
 
 def _slice_changed(settings, context):
-    from . import modeling_ops  # the operators module imports this one
-
     plane = settings.id_data
     if plane.sinew_muscle.is_slicing_plane:
         try:
-            modeling_ops.show_slice(context, plane)
-        except modeling_ops.SinewError:
+            slicing_plane.show_slice(context, plane)
+        except REPORTED:
             plane.display_type = "WIRE"  # no classification to show: an outline
+
+
+_TENDON = MUSCLE["tendon"]
 
 
 class SinewMuscleSettings(bpy.types.PropertyGroup):
@@ -62,43 +65,90 @@ class SinewMuscleSettings(bpy.types.PropertyGroup):
     volume_object: bpy.props.PointerProperty(type=bpy.types.Object, name="Muscle volume")
     fibers_object: bpy.props.PointerProperty(type=bpy.types.Object, name="Fiber preview")
     slice_source: bpy.props.EnumProperty(
-        name="Show on plane", default="LABELS", update=lambda self, ctx: _slice_changed(self, ctx), items=[
+        name="Show on plane", default="LABELS", update=_slice_changed, items=[
             ("LABELS", "Labels", "The classification the plane cuts, in region colours"),
             ("CT", "CT", "The CT the plane cuts, under its transfer function"),
             ("NONE", "Nothing", "An outline only")])
-    control_points: bpy.props.IntProperty(name="Control points", default=0, min=0, max=32,
+    control_points: bpy.props.IntProperty(name="Control points", default=MUSCLE["control_points"], min=0, max=32,
                                           description="Per fitted contour; 0 picks from the stroke's length (4..10)")
-    stations: bpy.props.IntProperty(name="Stations", default=128, min=4, max=2048,
+    stations: bpy.props.IntProperty(name="Stations", default=MUSCLE["stations"], min=4, max=2048,
                                     description="Cross-sections along the medial axis")
-    fiber_count: bpy.props.IntProperty(name="Fibers", default=400, min=1, max=20000)
-    thickness: bpy.props.FloatProperty(name="Thickness", default=1.0, min=0.05, max=5.0,
+    fiber_count: bpy.props.IntProperty(name="Fibers", default=MUSCLE["fiber_count"], min=1, max=20000)
+    thickness: bpy.props.FloatProperty(name="Thickness", default=MUSCLE["thickness"], min=0.05, max=5.0,
                                        description="Out-of-plane depth over in-plane half-width")
-    fiber_extent: bpy.props.FloatProperty(name="Fiber extent", default=0.9, min=0.05, max=1.0,
+    fiber_extent: bpy.props.FloatProperty(name="Fiber extent", default=MUSCLE["fiber_extent"], min=0.05, max=1.0,
                                           description="Fibers fill this share of the cross-section's radius")
-    tendon_mode: bpy.props.EnumProperty(name="Tendon", default="rear", items=[
+    tendon_mode: bpy.props.EnumProperty(name="Tendon", default=_TENDON["mode"], items=[
         ("rear", "Rear", "The last part of the fibers, at the strokes' end"),
         ("both", "Both ends", "That part at each end"),
         ("taper", "Taper", "Where the cross-section is thinner than the taper radius"),
         ("none", "None", "No tendon")])
-    tendon_fraction: bpy.props.FloatProperty(name="Tendon fraction", default=0.15, min=0.0, max=0.9)
-    taper_radius: bpy.props.FloatProperty(name="Taper radius (mm)", default=3.0, min=0.0, max=100.0)
-    upsample: bpy.props.IntProperty(name="Upsample", default=1, min=1, max=4,
+    tendon_fraction: bpy.props.FloatProperty(name="Tendon fraction", default=_TENDON["fraction"], min=0.0, max=0.9)
+    taper_radius: bpy.props.FloatProperty(name="Taper radius (mm)", default=_TENDON["taper_radius"],
+                                          min=0.0, max=100.0)
+    upsample: bpy.props.IntProperty(name="Upsample", default=MUSCLE_VOLUME["upsample"], min=1, max=4,
                                     description="Muscle volume voxels per CT voxel edge")
-    line_width_voxels: bpy.props.FloatProperty(name="Fiber width (voxels)", default=7.0, min=1.0, max=31.0)
+    line_width_voxels: bpy.props.FloatProperty(name="Fiber width (voxels)", default=MUSCLE_VOLUME["line_width_voxels"],
+                                               min=1.0, max=31.0)
 
 
-CLASSES = (SinewCTSettings, SinewMuscleSettings)
+def _recolour(self, context):
+    label_object.update_label_colours(context.scene)
 
 
-def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
-    bpy.types.Object.sinew_ct = bpy.props.PointerProperty(type=SinewCTSettings)
-    bpy.types.Object.sinew_muscle = bpy.props.PointerProperty(type=SinewMuscleSettings)
+class SinewRegion(bpy.types.PropertyGroup):
+    # name comes from PropertyGroup; region ids are stable, never reused after removal.
+    region_id: bpy.props.IntProperty(name="Region id", min=1, max=255)
+    color: bpy.props.FloatVectorProperty(name="Colour", subtype="COLOR", size=3, min=0, max=1,
+                                         default=(0.5, 0.5, 0.5), update=_recolour)
+    opacity: bpy.props.FloatProperty(name="Opacity", default=0.15, min=0.0, max=1.0, update=_recolour,
+                                     description="Opacity per voxel of this region in the label volume")
 
 
-def unregister():
-    del bpy.types.Object.sinew_muscle
-    del bpy.types.Object.sinew_ct
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+class SinewMark(bpy.types.PropertyGroup):
+    region_id: bpy.props.IntProperty(name="Region id")
+    pixel: bpy.props.FloatVectorProperty(name="Pixel", size=2, description="Where it was clicked, region pixels")
+    camera_json: bpy.props.StringProperty(description="The view the mark was made in (session camera form)")
+    rays_json: bpy.props.StringProperty(description="The mark's rays in the CT's world (mm)")
+    transfer_function_json: bpy.props.StringProperty(description="The transfer function in force")
+    anchor: bpy.props.FloatVectorProperty(name="Anchor", size=3, subtype="XYZ",
+                                          description="Blender world point where the mark is drawn")
+
+
+# The classification parameters of the scene, as the session file's `classification` names them.
+CLASSIFICATION_KEYS = ("mode", "theta", "sigma", "srm_q", "srm_coarse_q", "brush_radius_px", "fill_unseeded")
+
+
+class SinewClassifySettings(bpy.types.PropertyGroup):
+    regions: bpy.props.CollectionProperty(type=SinewRegion)
+    active_region_index: bpy.props.IntProperty(name="Active region", default=2,
+                                               description="The region a click labels")
+    next_region_id: bpy.props.IntProperty(default=1)
+    marks: bpy.props.CollectionProperty(type=SinewMark)
+    show_marks: bpy.props.BoolProperty(name="Show marks", default=True,
+                                       update=lambda self, ctx: ctx.area and ctx.area.tag_redraw())
+    mode: bpy.props.EnumProperty(name="Mode", default=CLASSIFICATION["mode"], items=[
+        ("multiclass", "Multiclass", "One harmonic function per region, clear-winner threshold"),
+        ("paper", "Paper", "Scalar region index with the |f - j| < theta rule of the paper")])
+    theta: bpy.props.FloatProperty(name="Theta", default=CLASSIFICATION["theta"], min=0.01, max=0.5)
+    sigma: bpy.props.FloatProperty(name="Sigma", default=CLASSIFICATION["sigma"], min=0.001, max=2.0, precision=3)
+    srm_q: bpy.props.FloatProperty(name="Q", default=CLASSIFICATION["srm_q"], min=1.0, max=65536.0,
+                                   description="Statistical region merging: larger Q, finer regions")
+    brush_radius_px: bpy.props.FloatProperty(name="Brush radius", default=CLASSIFICATION["brush_radius_px"],
+                                             min=0.0, max=50.0, subtype="PIXEL")
+    srm_coarse_q: bpy.props.FloatProperty(
+        name="Coarse Q", default=CLASSIFICATION["srm_coarse_q"], min=0.0, max=65536.0,
+        description="When above 0, a second merging pass at this coarser Q lets unclassified regions join "
+                    "a similar labeled neighbour (the rest stay unclassified); 128 suited an abdominal CT")
+    fill_unseeded: bpy.props.BoolProperty(name="Fill unclassified", default=CLASSIFICATION["fill_unseeded"],
+                                          description="Give unseeded regions the most similar labeled neighbour")
+    display: bpy.props.EnumProperty(name="Show", default="BOTH", items=[
+        ("CT", "CT", "The CT only"), ("LABELS", "Labels", "The label volume only"),
+        ("BOTH", "Both", "CT and labels")], update=lambda self, ctx: regions.apply_display(ctx.scene))
+    last_report: bpy.props.StringProperty()
+
+
+CLASSES = (SinewCTSettings, SinewMuscleSettings, SinewRegion, SinewMark, SinewClassifySettings)
+# (type, attribute, property group) pointers register() adds after the classes.
+POINTERS = ((bpy.types.Object, "sinew_ct", SinewCTSettings), (bpy.types.Object, "sinew_muscle", SinewMuscleSettings),
+            (bpy.types.Scene, "sinew", SinewClassifySettings))

@@ -1,10 +1,10 @@
 """Cycles render set-up for CT scenes, usable in background mode."""
 
-import os
-
 import bpy
 from mathutils import Matrix, Vector
 
+from .. import io
+from ..errors import SinewError
 from .ct_object import MM_TO_M
 
 
@@ -76,9 +76,9 @@ def setup_cycles(scene, size, samples):
 
 
 def render_to(scene, path):
-    """Renders the scene camera's view to a PNG atomically."""
-    tmp = os.path.join(os.path.dirname(os.path.abspath(path)), ".tmp-render.png")
-    scene.render.filepath = tmp
-    bpy.ops.render.render(write_still=True, scene=scene.name)
-    os.replace(tmp, path)
+    """Renders the scene camera's view to a PNG atomically (io.atomic_path)."""
+    with io.atomic_path(path) as tmp:
+        scene.render.filepath = tmp
+        if "FINISHED" not in bpy.ops.render.render(write_still=True, scene=scene.name):
+            raise SinewError(f"{path}: Cycles did not render the scene")
     return path

@@ -20,6 +20,10 @@ struct ClassificationParams {
   HarmonicParams harmonic;
   RegionMergingParams merging;
   float min_observed_alpha = 0.05f;  // a ray seeing less gives no labeled point
+  // A click's bundle of rays: every pixel centre within this radius (DESIGN 4: "a few
+  // pixels"). The caller casts the rays (brush_rays or the host's view); kept here so that
+  // every front end shares one default.
+  double brush_radius_px = 3.0;
   // Range quantised to the 256 SRM levels; unset: the window of the first transfer function.
   std::optional<std::array<float, 2>> value_range;
   // When > 0, a second merging pass at this smaller (coarser) Q, seeded with every voxel the

@@ -28,6 +28,7 @@ struct VoxelizeSettings {
   double line_width_voxels = 7.0;  // the paper's line width; voxels within half of it are active
   double sigma_voxels = 0.0;       // Gaussian s; 0 means line_width / 5
   int threads = 0;                 // 0: as many as TBB offers
+  int upsample = 1;                // the caller's upsampled_space factor (fine voxels per CT voxel edge)
 };
 
 // muscle = exp(-d^2 / (2 s^2)) with d the distance to the nearest fiber segment, so the peak is

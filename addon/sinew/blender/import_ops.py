@@ -1,14 +1,13 @@
-"""Operators of the CT part: import a CT volume."""
+"""File > Import > CT Volume (Sinew): a CT file or DICOM folder as a shaded Volume object."""
 
 import os
 
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
-from .. import SinewError
 from ..presets import DEFAULT_PRESET, PRESETS
-from ..transfer import SpecError
 from . import ct_object
+from .reporting import reported
 
 
 class SINEW_OT_import_ct(bpy.types.Operator, ImportHelper):
@@ -25,15 +24,12 @@ class SINEW_OT_import_ct(bpy.types.Operator, ImportHelper):
         items=[(k, v["label"], "") for k, v in PRESETS.items()],
         default=DEFAULT_PRESET)
 
+    @reported("cannot import")
     def execute(self, context):
         path = self.filepath
         if not os.path.isfile(path) and os.path.isdir(os.path.dirname(path)) and not os.path.basename(path):
             path = os.path.dirname(path)  # a DICOM series folder
-        try:
-            obj = ct_object.import_ct(context, path, self.preset)
-        except (SinewError, SpecError, OSError) as e:
-            self.report({"ERROR"}, f"Sinew: cannot import: {e}")
-            return {"CANCELLED"}
+        obj = ct_object.import_ct(context, path, self.preset)
         for o in context.view_layer.objects:
             o.select_set(False)
         obj.select_set(True)
@@ -49,15 +45,4 @@ def menu_import(self, context):
 
 
 CLASSES = (SINEW_OT_import_ct,)
-
-
-def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
-    bpy.types.TOPBAR_MT_file_import.append(menu_import)
-
-
-def unregister():
-    bpy.types.TOPBAR_MT_file_import.remove(menu_import)
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+MENUS = ((bpy.types.TOPBAR_MT_file_import, menu_import),)
