@@ -1,10 +1,37 @@
-# The installable add-on: Blender Preferences > Add-ons > Install... takes this zip.
+# The add-on package, staged in the build tree: ${PROJECT_BINARY_DIR}/addon/sinew holds the
+# compiled module (built there, see native/CMakeLists.txt) and a mirror of the Python
+# sources of addon/sinew, so ${PROJECT_BINARY_DIR}/addon is importable as-is from python3 and
+# Blender (./run exports it as SINEW_ADDON_DIR). Nothing is written into the sources.
+set(SINEW_ADDON_STAMP ${CMAKE_CURRENT_BINARY_DIR}/sinew-stage.stamp)
+
+# Runs on every build (a stat per file): copies new and changed .py/.json files and deletes
+# staged ones whose source is gone. It touches the stamp only when the package changed.
+add_custom_target(sinew_stage ALL
+  COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/stage_package.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/sinew ${SINEW_ADDON_STAGE_DIR} ${SINEW_ADDON_STAMP}
+  BYPRODUCTS ${SINEW_ADDON_STAMP}
+  COMMENT "Staging the add-on package in ${SINEW_ADDON_STAGE_DIR}"
+  VERBATIM)
+# Building the module alone (--target _native) also gives an importable package.
+add_dependencies(_native sinew_stage)
+
+# The installable add-on: Blender Preferences > Add-ons > Install... takes this zip. It is
+# packed from the staged package (Python files and module).
 set(SINEW_ADDON_ZIP ${PROJECT_BINARY_DIR}/sinew-addon.zip)
-file(GLOB_RECURSE SINEW_ADDON_PY CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sinew/*.py)
 add_custom_command(
   OUTPUT ${SINEW_ADDON_ZIP}
   COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/make_zip.py
-          ${CMAKE_CURRENT_SOURCE_DIR}/sinew ${SINEW_ADDON_ZIP}
-  DEPENDS _native ${SINEW_ADDON_PY} ${CMAKE_CURRENT_SOURCE_DIR}/make_zip.py
-  COMMENT "Packing the Blender add-on zip")
+          ${SINEW_ADDON_STAGE_DIR} ${SINEW_ADDON_ZIP}
+  DEPENDS _native ${SINEW_ADDON_STAMP} ${CMAKE_CURRENT_SOURCE_DIR}/make_zip.py
+  COMMENT "Packing the Blender add-on zip"
+  VERBATIM)
 add_custom_target(addon_zip ALL DEPENDS ${SINEW_ADDON_ZIP})
+add_dependencies(addon_zip sinew_stage)
+
+# cmake --install: <prefix>/${SINEW_INSTALL_DIR}/sinew-addon.zip and the package in
+# <prefix>/${SINEW_INSTALL_DIR}/addon/sinew (the module is installed by native/).
+install(FILES ${SINEW_ADDON_ZIP} DESTINATION ${SINEW_INSTALL_DIR} COMPONENT addon)
+install(DIRECTORY ${SINEW_ADDON_STAGE_DIR}/ DESTINATION ${SINEW_INSTALL_DIR}/addon/sinew
+  COMPONENT addon
+  FILES_MATCHING PATTERN "*.py" PATTERN "*.json"
+  PATTERN "__pycache__" EXCLUDE)

@@ -1,4 +1,8 @@
-"""Packs the add-on folder (Python files and the compiled module) into an installable zip."""
+"""Packs the staged add-on package (Python files and the compiled module) into an installable zip.
+
+    python3 make_zip.py STAGE_DIR/sinew DEST.zip
+
+The entries are `sinew/...`, in a fixed order."""
 import os
 import sys
 import zipfile
@@ -7,7 +11,7 @@ src, dest = sys.argv[1], sys.argv[2]
 tmp = dest + ".tmp"
 with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
     for root, dirs, files in os.walk(src):
-        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
         for f in sorted(files):
             if f.endswith((".py", ".so", ".json")):
                 full = os.path.join(root, f)

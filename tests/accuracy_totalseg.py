@@ -13,7 +13,7 @@ first thing visible, then looks at the result and marks where it is wrong. Deep 
 marked through a cut-away (the ray starts just in front of it, as with a clipping plane),
 which the session file's bare index-space rays express.
 
-Usage: PYTHONPATH=addon python3 tests/accuracy_totalseg.py [DATA_DIR]
+Usage: python3 tests/accuracy_totalseg.py [DATA_DIR]   (SINEW_ADDON_DIR=BUILD/addon; build/addon by default)
 """
 import json
 import os
@@ -22,7 +22,7 @@ import sys
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), "addon"))
+sys.path.insert(0, os.environ.get("SINEW_ADDON_DIR") or os.path.join(os.path.dirname(HERE), "build", "addon"))
 
 import sinew  # noqa: E402
 from sinew import classification as C  # noqa: E402

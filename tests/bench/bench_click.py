@@ -42,7 +42,7 @@ def inside_blender(args):
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
-    sys.path.insert(0, os.path.join(ROOT, "addon"))
+    sys.path.insert(0, os.environ.get("SINEW_ADDON_DIR") or os.path.join(ROOT, "build", "addon"))
     import sinew
     from sinew.blender import materials
 

@@ -5,7 +5,7 @@ On ../shared/data/vhf_lower_limb/vhf_legs_2mm (134x118x250, 3.95 M voxels) with 
 speed ratio, peak memory growth and how well the two label volumes agree. random_walker
 takes about two minutes here, so this is not part of the default test run:
 
-    PYTHONPATH=addon python3 tests/bench/compare_random_walker.py
+    python3 tests/bench/compare_random_walker.py   (SINEW_ADDON_DIR=BUILD/addon; build/addon by default)
 """
 import os
 import resource
@@ -16,7 +16,8 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(HERE)), "addon"))
+sys.path.insert(0, os.environ.get("SINEW_ADDON_DIR")
+                or os.path.join(os.path.dirname(os.path.dirname(HERE)), "build", "addon"))
 
 import sinew  # noqa: E402
 from skimage.segmentation import random_walker  # noqa: E402

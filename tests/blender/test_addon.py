@@ -9,6 +9,7 @@ import pytest
 from mathutils import Vector
 
 import sinew
+from conftest import ADDON_DIR
 from sinew.blender import materials
 from sinew.presets import PRESETS
 from sinew.transfer import resolve_spec
@@ -126,8 +127,7 @@ def test_small_cycles_render_shows_the_ct(addon, small_ct, tmp_path):
 
 
 def test_addon_zip_installs_and_enables(tmp_path):
-    zip_path = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(__file__))), "build",
-                            "sinew-addon.zip")
+    zip_path = os.path.join(os.path.dirname(ADDON_DIR), "sinew-addon.zip")  # $BUILD/sinew-addon.zip
     if not os.path.exists(zip_path):
         pytest.fail(f"{zip_path} missing: build the project first")
     env = dict(os.environ, BLENDER_USER_SCRIPTS=str(tmp_path / "scripts"))

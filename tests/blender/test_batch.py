@@ -1,4 +1,4 @@
-"""The batch entry point, run as a user would: blender -b -P addon/sinew/batch.py -- SESSION."""
+"""The batch entry point, run as a user would: blender -b -P build/addon/sinew/batch.py -- SESSION."""
 import json
 import os
 import subprocess
@@ -7,9 +7,9 @@ import bpy
 import numpy as np
 
 import sinew
-from conftest import ROOT
+from conftest import ADDON_DIR
 
-ENTRY = os.path.join(ROOT, "addon", "sinew", "batch.py")
+ENTRY = os.path.join(ADDON_DIR, "sinew", "batch.py")
 
 
 def run_batch(session_path):

@@ -1,11 +1,17 @@
-"""Shared fixtures: the package under test comes from addon/ (built in place by CMake)."""
+"""Shared fixtures: the package under test is the one staged in the build tree (SINEW_ADDON_DIR)."""
 import os
 import sys
 
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "addon"))
+# The package under test is the one staged in the build tree (./run sets SINEW_ADDON_DIR to
+# $BUILD/addon; build/addon when unset).
+ADDON_DIR = os.environ.get("SINEW_ADDON_DIR") or os.path.join(ROOT, "build", "addon")
+if not os.path.isfile(os.path.join(ADDON_DIR, "sinew", "__init__.py")):
+    raise RuntimeError(f"no staged sinew package in {ADDON_DIR}: build first (./run build) "
+                       "or set SINEW_ADDON_DIR to BUILD/addon")
+sys.path.insert(0, ADDON_DIR)
 SHARED_DATA = os.path.join(os.path.dirname(ROOT), "shared", "data")
 DEMO_CT = os.path.join(ROOT, "data", "demo", "vhf_leg_right_1mm.nhdr")
 

@@ -7,9 +7,7 @@ import numpy as np
 import pytest
 
 import sinew
-from conftest import ROOT
-
-ADDON = os.path.join(ROOT, "addon")
+from conftest import ADDON_DIR as ADDON
 
 
 def run_cli(*args):

@@ -14,8 +14,10 @@ import xml.etree.ElementTree as ET
 import bpy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "addon"))
-SCREENSHOTS = os.path.join(ROOT, "build", "screenshots")
+# The package staged in the build tree (./run sets SINEW_ADDON_DIR to $BUILD/addon).
+ADDON_DIR = os.environ.get("SINEW_ADDON_DIR") or os.path.join(ROOT, "build", "addon")
+sys.path.insert(0, ADDON_DIR)
+SCREENSHOTS = os.path.join(os.path.dirname(ADDON_DIR), "screenshots")
 DEMO_CT = os.path.join(ROOT, "data", "demo", "vhf_leg_right_1mm.nhdr")
 
 
