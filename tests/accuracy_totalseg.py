@@ -26,6 +26,7 @@ sys.path.insert(0, os.environ.get("SINEW_ADDON_DIR") or os.path.join(os.path.dir
 
 import sinew  # noqa: E402
 from sinew import classification as C  # noqa: E402
+from sinew.parameters import CLASSIFICATION  # noqa: E402
 
 DEFAULT_DATA = os.path.join(os.path.dirname(os.path.dirname(HERE)), "shared", "data", "totalseg_abdomen")
 WINDOW = (-1024.0, 1500.0)
@@ -138,7 +139,7 @@ def _pick(ct, masks, name, target, views, picked, alpha=0.6):
         mark = _mark(ct, rid, name, view, z, u, start, tf_spec, spacing)
         # The user checks what the brush shows: what its rays see must be the tissue.
         reps = []
-        for o, d in zip(*C.mark_rays(mark, ct, C.DEFAULTS["brush_radius_px"])):
+        for o, d in zip(*C.mark_rays(mark, ct, CLASSIFICATION["brush_radius_px"])):
             seen = sinew.sample_ray(ct, tf, o, d)
             reps += [seen["voxels"][i] for i in seen["representatives"]]
         if reps and all(flat[v] for v in reps):
