@@ -1,4 +1,5 @@
-"""Batch entry point: `blender -b -P addon/sinew/batch.py -- SESSION.json`.
+"""Batch entry point: `blender -b -P <package>/sinew/batch.py -- SESSION.json` (the staged
+package `build/addon`, or where the add-on is installed).
 
 Runs a whole saved session in Blender (headless stages, Cycles render) and exits non-zero
 with a message on a bad session."""
@@ -9,7 +10,7 @@ import sys
 
 def main(argv):
     if len(argv) != 1:
-        print("usage: blender -b -P addon/sinew/batch.py -- SESSION.json", file=sys.stderr)
+        print(f"usage: blender -b -P {__file__} -- SESSION.json", file=sys.stderr)
         return 2
     import sinew
     from sinew.blender import batch
