@@ -1,26 +1,55 @@
-"""Command line: `python3 -m sinew run SESSION.json [--out DIR]` runs a session headless."""
+"""Command line: `python3 -m sinew run SESSION.json [--out DIR]` runs a session headless.
+
+Exit codes: 0 done, 2 a bad session, input or output place (the message says which and
+why), 3 an internal error (a bug: the message asks for a report; SINEW_DEBUG=1 shows the
+traceback), 130 interrupted."""
 
 import argparse
+import os
 import sys
 
 from .errors import REPORTED
 from .session import load_session, run_session
 
 
+def fail(message, code):
+    """Prints `message` on stderr, whatever bytes a path in it holds, and returns `code`."""
+    sys.stderr.write(f"sinew: {message}".encode("utf-8", "backslashreplace").decode("utf-8") + "\n")
+    return code
+
+
+def guarded(run):
+    """Calls run() and turns every way it can fail into a message and an exit code; shared
+    by this command line and the Blender batch entry."""
+    try:
+        run()
+    except REPORTED as e:
+        return fail(f"error: {e}", 2)
+    except MemoryError:
+        return fail("error: not enough memory for this session (see docs/reliability.md for the memory limit)", 2)
+    except KeyboardInterrupt:
+        return fail("interrupted", 130)
+    except Exception as e:  # noqa: BLE001 - the last line of defence: a message, never a traceback
+        if os.environ.get("SINEW_DEBUG"):
+            raise
+        return fail(f"internal error: {type(e).__name__}: {e} (a bug in Sinew: please report it with the session; "
+                    "SINEW_DEBUG=1 shows the traceback)", 3)
+    return 0
+
+
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python3 -m sinew", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python3 -m sinew", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a session file headless (no render)")
     run.add_argument("session", help="session JSON file")
     run.add_argument("--out", help="output folder (default: the session's output.dir)")
     args = parser.parse_args(argv)
-    try:
+
+    def run_it():
         session, base = load_session(args.session)
         run_session(session, base, args.out)
-    except REPORTED as e:
-        print(f"sinew: error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return guarded(run_it)
 
 
 if __name__ == "__main__":

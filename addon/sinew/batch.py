@@ -1,8 +1,8 @@
 """Batch entry point: `blender -b -P <package>/sinew/batch.py -- SESSION.json` (the staged
 package `build/addon`, or where the add-on is installed).
 
-Runs a whole saved session in Blender (headless stages, Cycles render) and exits non-zero
-with a message on a bad session."""
+Runs a whole saved session in Blender (headless stages, Cycles render). Exit codes as
+`python3 -m sinew run`: 0 done, 2 a bad session (with the message), 3 an internal error."""
 
 import os
 import sys
@@ -13,24 +13,26 @@ def main(argv):
         print(f"usage: blender -b -P {__file__} -- SESSION.json", file=sys.stderr)
         return 2
     import sinew
+    from sinew.__main__ import guarded
     from sinew.blender import batch
-    from sinew.errors import REPORTED
 
-    try:
-        sinew.register()
-    except ValueError:
-        pass  # already registered (enabled as an add-on in these preferences)
-    try:
+    def run():
+        try:
+            sinew.register()
+        except ValueError:
+            pass  # already registered (enabled as an add-on in these preferences)
         batch.run(argv[0])
-    except REPORTED as e:
-        print(f"sinew: error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return guarded(run)
 
 
 if __name__ == "__main__":
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
-    code = main(args)
+    try:
+        code = main(args)
+    except BaseException as e:  # noqa: BLE001 - Blender would print it and exit 0
+        print(f"sinew: internal error: {type(e).__name__}: {e}", file=sys.stderr)
+        code = 3
     sys.stdout.flush()
+    sys.stderr.flush()
     os._exit(code)  # Blender would otherwise keep running or exit 0

@@ -17,7 +17,7 @@ class SpecError(SinewError, ValueError):
 
     def __init__(self, field, problem):
         super().__init__(f"{field}: {problem}")
-        self.field = field
+        self.field, self.problem = field, problem
 
 
 class SessionError(SpecError):

@@ -2,7 +2,10 @@
 
 import contextlib
 import json
+import math
 import os
+import re
+import shutil
 import tempfile
 
 import numpy as np
@@ -18,13 +21,29 @@ def resolve_path(path, base_dir):
     return path if os.path.isabs(path) else os.path.normpath(os.path.join(base_dir, path))
 
 
+def printable(path):
+    """A path as a message can show it: bytes that are not UTF-8 (Python keeps them as lone
+    surrogates) written as \\xNN escapes."""
+    return os.fsencode(path).decode("utf-8", "backslashreplace") if isinstance(path, str) else str(path)
+
+
+def native_path(path, field):
+    """A path the native core can take: its strings are UTF-8, so a file name that is not is
+    refused with its name shown (rename the file) instead of a codec traceback."""
+    try:
+        path.encode("utf-8")
+    except UnicodeEncodeError:
+        raise SpecError(field, f"the path {printable(path)} is not valid UTF-8: rename it") from None
+    return path
+
+
 def load_volume(spec, base_dir, field="volume"):
     """Reads the volume a session names: {"path": ..., optional "raw": {...}, "grid": ...}."""
     if isinstance(spec, str):
         spec = {"path": spec}
     if not isinstance(spec, dict) or not isinstance(spec.get("path"), str) or not spec["path"]:
         raise SpecError(f"{field}.path", "must name the CT file or DICOM folder")
-    path = resolve_path(spec["path"], base_dir)
+    path = native_path(resolve_path(spec["path"], base_dir), f"{field}.path")
     raw = spec.get("raw")
     if raw is not None:
         if not isinstance(raw, dict) or "dims" not in raw or "type" not in raw:
@@ -123,7 +142,8 @@ def atomic_path(path):
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
     stem, ext = os.path.splitext(os.path.basename(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{stem}-", suffix=ext, dir=d)  # unique: writers never share it
+    # Unique, and naming this process so that a later run can clear it if this one is killed.
+    fd, tmp = tempfile.mkstemp(prefix=f".{stem}.{os.getpid()}-", suffix=ext, dir=d)
     os.close(fd)
     try:
         os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide the output from other users
@@ -138,7 +158,75 @@ def atomic_path(path):
 
 
 def write_json(path, obj):
-    """Writes JSON atomically (atomic_path)."""
+    """Writes JSON atomically (atomic_path). Non-finite numbers are written as null: Python
+    would write NaN and Infinity, which no JSON reader takes."""
     with atomic_path(path) as tmp, open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
+        json.dump(_finite(obj), f, indent=2, allow_nan=False)
         f.write("\n")
+
+
+def _finite(value):
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+# Temp names of a writer that can be cleared once the process that made them is gone:
+# atomic_path's ".<stem>.<pid>-...", output_stage's ".sinew-run.<pid>-...", and the native
+# writers' "<name>.tmp<pid>".
+_TEMP_NAMES = re.compile(r"^\.(?:.+)\.(\d+)-[^/]*$|^.+\.tmp(\d+)$")
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # another user's
+    return True
+
+
+def remove_stale_temp_files(folder):
+    """Removes the temp files and folders that writers killed before they finished left in
+    `folder` (those of living processes stay); returns how many."""
+    removed = 0
+    for name in os.listdir(folder):
+        m = _TEMP_NAMES.match(name)
+        if m is None or _alive(int(m.group(1) or m.group(2))):
+            continue
+        full = os.path.join(folder, name)
+        if os.path.isdir(full) and not os.path.islink(full):
+            shutil.rmtree(full, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(full)
+        removed += 1
+    return removed
+
+
+@contextlib.contextmanager
+def output_stage(out):
+    """A private folder inside `out` for a run's outputs: when the block succeeds, each file
+    in it replaces its namesake in `out`, so a run's outputs land together; when it fails
+    the folder is removed and `out` holds what it held before (a failed run never leaves a
+    partial or mixed set). Temp files that killed runs left in `out` are cleared first."""
+    shown = printable(out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise SpecError("output.dir", f"{shown} is a file, not a folder")
+    try:
+        os.makedirs(out, exist_ok=True)
+        remove_stale_temp_files(out)
+        stage = tempfile.mkdtemp(prefix=f".sinew-run.{os.getpid()}-", dir=out)
+    except OSError as e:
+        raise SpecError("output.dir", f"cannot write in {shown} ({e.strerror or e})") from None
+    try:
+        yield stage
+        for name in sorted(os.listdir(stage)):
+            os.replace(os.path.join(stage, name), os.path.join(out, name))
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)

@@ -7,49 +7,37 @@ import time
 
 from . import io
 from .classification import classify_session
-from .modeling import model_session_muscles
 from .errors import SessionError
+from .modeling import model_session_muscles
+from .schema import SCHEMA_VERSION, check_session
 from .transfer import resolve_spec, transfer_function
 
-SCHEMA_VERSION = 1
+MAX_SESSION_BYTES = 256 << 20  # a session with every ray of hundreds of clicks is a few MB
 
 
 def load_session(path):
-    """Parses and checks a session file; returns (session dict, folder for relative paths)."""
+    """Parses and checks a session file; returns (session dict, folder for relative paths).
+    Every way the file can be wrong is a SessionError naming it."""
+    shown = io.printable(path)
+    if os.path.isdir(path):
+        raise SessionError(shown, "is a folder, not a session file")
     try:
-        with open(path) as f:
+        if os.path.getsize(path) > MAX_SESSION_BYTES:
+            raise SessionError(shown, f"is larger than {MAX_SESSION_BYTES >> 20} MiB: not a session file")
+        with open(path, encoding="utf-8") as f:
             session = json.load(f)
     except FileNotFoundError:
-        raise SessionError(path, "session file not found") from None
+        raise SessionError(shown, "session file not found") from None
+    except UnicodeDecodeError as e:
+        raise SessionError(shown, f"is not UTF-8 text (byte {e.start}): save the session as UTF-8") from None
     except json.JSONDecodeError as e:
-        raise SessionError(path, f"not valid JSON ({e})") from None
+        raise SessionError(shown, f"not valid JSON ({e})") from None
+    except RecursionError:
+        raise SessionError(shown, "is nested too deeply to be a session") from None
+    except OSError as e:
+        raise SessionError(shown, f"cannot be read ({e.strerror or e})") from None
     check_session(session)
     return session, os.path.dirname(os.path.abspath(path))
-
-
-def check_session(session):
-    if not isinstance(session, dict):
-        raise SessionError("session", "must be a JSON object")
-    version = session.get("sinew_session")
-    if version != SCHEMA_VERSION:
-        raise SessionError("sinew_session", f"must be {SCHEMA_VERSION}, got {version!r}")
-    if "volume" not in session:
-        raise SessionError("volume", "is required")
-    resolve_spec(session.get("transfer_function", "ct_muscle"))
-    output = session.get("output", {})
-    if not isinstance(output, dict):
-        raise SessionError("output", "must be an object")
-    if "dir" in output and not isinstance(output["dir"], str):
-        raise SessionError("output.dir", "must be a folder path")
-    render = output.get("render", {})
-    if not isinstance(render, dict):
-        raise SessionError("output.render", "must be an object")
-    size = render.get("size", [800, 800])
-    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(s, int) and 0 < s <= 16384 for s in size)):
-        raise SessionError("output.render.size", "must be [width, height] in pixels")
-    samples = render.get("samples", 32)
-    if not (isinstance(samples, int) and samples > 0):
-        raise SessionError("output.render.samples", "must be a positive whole number")
 
 
 def output_dir(session, base_dir, override=None):
@@ -64,7 +52,18 @@ def run_session(session, base_dir, out_dir=None, log=print):
     (the Blender batch entry) can go on to render without recomputing anything."""
     check_session(session)
     out = output_dir(session, base_dir, out_dir)
-    os.makedirs(out, exist_ok=True)
+    with io.output_stage(out) as stage:
+        report, volume, tf_spec, labels = _run_stages(session, base_dir, out, stage, log)
+        io.write_json(os.path.join(stage, "report.json"), report)
+    return report, volume, tf_spec, labels
+
+
+def _run_stages(session, base_dir, out, stage, log):
+    """The stages, writing into `stage` (io.output_stage); the report names the files where
+    they will stand, in `out`."""
+    def final(path):
+        return os.path.join(out, os.path.basename(path))
+
     report = {"sinew_session": SCHEMA_VERSION, "timings_s": {}, "outputs": {}}
 
     t = time.perf_counter()
@@ -80,16 +79,17 @@ def run_session(session, base_dir, out_dir=None, log=print):
     log(f"sinew: loaded {volume.source} {volume.dims} in {report['timings_s']['load_volume']:.2f} s")
 
     t = time.perf_counter()
-    ct_path = os.path.join(out, "ct.vdb")
+    ct_path = os.path.join(stage, "ct.vdb")
     io.write_ct_vdb(volume, ct_path)
     report["timings_s"]["write_ct_vdb"] = time.perf_counter() - t
-    report["outputs"]["ct"] = ct_path
-    log(f"sinew: wrote {ct_path}")
+    report["outputs"]["ct"] = final(ct_path)
+    log(f"sinew: wrote {final(ct_path)}")
 
     labels = None
     if session.get("marks"):
-        labels, creport = classify_session(session, volume, transfer_function(tf_spec), out_dir=out,
+        labels, creport = classify_session(session, volume, transfer_function(tf_spec), out_dir=stage,
                                            resolve_tf=transfer_function)
+        creport["labels_path"] = final(creport["labels_path"])
         report["classification"] = creport
         report["timings_s"]["classification"] = creport["timings_s"]["total"]
         report["outputs"]["labels"] = creport["labels_path"]
@@ -97,11 +97,10 @@ def run_session(session, base_dir, out_dir=None, log=print):
         log(f"sinew: classified in {creport['timings_s']['total']:.2f} s: {counts} voxels")
 
     if session.get("muscles"):
-        mreport = model_session_muscles(session, volume, labels, base_dir, out)
+        mreport = model_session_muscles(session, volume, labels, base_dir, stage)
+        mreport["files"] = {k: final(v) for k, v in mreport["files"].items()}
         report["muscles"] = mreport
         report["timings_s"]["muscles"] = sum(mreport["timings_s"].values())
         report["outputs"].update({f"muscles_{k}": v for k, v in mreport["files"].items()})
         log(f"sinew: modeled {len(mreport['muscles'])} muscles into {mreport['files'].get('vdb')}")
-
-    io.write_json(os.path.join(out, "report.json"), report)
     return report, volume, tf_spec, labels

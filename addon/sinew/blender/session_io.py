@@ -9,7 +9,7 @@ import numpy as np
 from mathutils import Vector
 
 from .. import classification, io, modeling
-from ..errors import SessionError, SinewError
+from ..errors import SinewError
 from ..session import SCHEMA_VERSION
 from ..transfer import resolve_spec, transfer_function
 from . import contours, ct_object, marks, materials, regions, slicing_plane
@@ -120,7 +120,8 @@ def apply_session_state(scene, session, ct_obj, volume):
     s.regions.clear()
     s.next_region_id = 1
     for r in session.get("regions", []):
-        regions.add_region(scene, r["name"], r.get("color", (0.5, 0.5, 0.5)), r.get("opacity"), r["id"])
+        regions.add_region(scene, r.get("name", f"region {r['id']}"), r.get("color", (0.5, 0.5, 0.5)),
+                           r.get("opacity"), r["id"])
     regions.ensure_default_regions(scene)
     s.marks.clear()
     # A CT object imported a moment ago has a stale matrix_world (identity, not its 0.001
@@ -147,17 +148,10 @@ def apply_session_state(scene, session, ct_obj, volume):
             setattr(s, key, c[key])
 
 
-def session_into_scene(context, session, base_dir, path="session"):
-    """Applies a session: imports its CT unless present, then regions, marks, parameters
-    and muscles (slicing planes with their contours, to build again). A session whose
-    fields have the wrong shape is a SessionError naming `path`."""
-    try:
-        return _session_into_scene(context, session, base_dir)
-    except (KeyError, TypeError) as e:
-        raise SessionError(path, f"a field is missing or of the wrong type ({type(e).__name__}: {e})") from None
-
-
-def _session_into_scene(context, session, base_dir):
+def session_into_scene(context, session, base_dir):
+    """Applies a session (checked by sinew.session.load_session): imports its CT unless
+    present, then regions, marks, parameters and muscles (slicing planes with their
+    contours, to build again)."""
     scene = context.scene
     path = io.resolve_path(session["volume"]["path"] if isinstance(session["volume"], dict)
                            else session["volume"], base_dir)

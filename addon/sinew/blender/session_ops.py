@@ -36,7 +36,7 @@ class SINEW_OT_load_session(bpy.types.Operator, ImportHelper):
     @reported("cannot load the session")
     def execute(self, context):
         session, base = load_session(self.filepath)
-        ct = session_into_scene(context, session, base, self.filepath)
+        ct = session_into_scene(context, session, base)
         context.view_layer.objects.active = ct
         self.report({"INFO"}, f"Sinew: loaded {len(context.scene.sinew.marks)} marks")
         return {"FINISHED"}

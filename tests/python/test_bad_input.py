@@ -1,0 +1,121 @@
+"""The bad-input catalogue through `python3 -m sinew run`, as a user meets it: a clear error
+naming the problem, a non-zero exit, no traceback, nothing written under the final names
+and the previous outputs intact. Plus the data-loss cases of issue 10 (NaN data, killed
+runs, racing writers)."""
+import json
+import os
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+import bad_inputs as B
+import sinew
+from conftest import ADDON_DIR
+from sinew import io as sinew_io
+
+OLD_REPORT = '{"from": "the previous run"}\n'
+
+
+def run_cli(session_path, limit_memory=True):
+    env = dict(os.environ, PYTHONPATH=ADDON_DIR)
+    # As the independent reproducers run: 4 GiB of address space, 30 s.
+    pre = (lambda: __import__("resource").setrlimit(__import__("resource").RLIMIT_AS, (4 << 30, 4 << 30))) \
+        if limit_memory else None
+    return subprocess.run([sys.executable, "-m", "sinew", "run", session_path], env=env, capture_output=True,
+                          timeout=30, preexec_fn=pre)
+
+
+@pytest.mark.parametrize("name", sorted(B.CASES))
+def test_bad_input_gets_a_clear_error_and_leaves_the_outputs(tmp_path, name):
+    make, words = B.CASES[name]
+    session_path = make(str(tmp_path))
+    out = tmp_path / "out"
+    if not out.exists():  # the previous run's outputs
+        out.mkdir()
+        (out / "report.json").write_text(OLD_REPORT)
+    before = sorted(os.listdir(out)) if out.is_dir() else None
+    r = run_cli(session_path)
+    err = r.stderr.decode("utf-8")  # the message is UTF-8 whatever bytes a path holds
+    assert r.returncode == 2, (r.returncode, err)
+    assert "Traceback" not in err, err
+    assert err.startswith("sinew: error: ") and err.count("\n") == 1, err
+    assert B.matches(err, words), err
+    if before is not None:
+        assert sorted(os.listdir(out)) == before, "a failed run left files behind"
+        assert (out / "report.json").read_text() == OLD_REPORT
+
+
+def test_a_nan_first_voxel_still_gives_the_ct_and_valid_json(tmp_path):
+    hu = np.full((8, 10, 12), -1000.0, np.float32)
+    hu[2:6, 3:7, 3:9] = 60.0
+    hu[0, 0, 0] = np.nan
+    sinew.write_nrrd(str(tmp_path / "ct.nrrd"), sinew.Volume(hu, np.eye(4), "HU"))
+    r = run_cli(B.session(str(tmp_path)))
+    assert r.returncode == 0, r.stderr
+    report = json.loads((tmp_path / "out" / "report.json").read_text(),
+                        parse_constant=lambda c: pytest.fail(f"report.json holds {c}"))
+    assert report["volume"]["value_range"] == [-1000.0, 60.0]
+    ct = sinew.read_vdb(str(tmp_path / "out" / "ct.vdb"), "ct")
+    assert np.count_nonzero(np.asarray(ct.values) == 60.0) == 4 * 4 * 6  # the tissue, not an empty grid
+
+
+def test_a_killed_runs_temp_files_are_cleared_and_a_living_ones_kept(tmp_path):
+    B.session_case()(str(tmp_path))
+    out = tmp_path / "out"
+    out.mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_pid = int(dead.stdout)
+    stale = [f".report.{dead_pid}-x1.json", f"ct.vdb.tmp{dead_pid}", f".sinew-run.{dead_pid}-abc"]
+    for name in stale[:2]:
+        (out / name).write_bytes(b"\0" * 1000)
+    (out / stale[2]).mkdir()
+    alive = f"muscles.vdb.tmp{os.getpid()}"
+    (out / alive).write_bytes(b"in progress")
+    assert run_cli(str(tmp_path / "s.json")).returncode == 0
+    left = set(os.listdir(out))
+    assert not left & set(stale) and alive in left
+
+
+def test_racing_writers_never_show_a_partial_file(tmp_path):
+    """Two writers of the same JSON output (fibers.json's case): a reader always sees one
+    whole document, and no temp file is left."""
+    path = str(tmp_path / "fibers.json")
+    docs = [{"writer": w, "data": list(range(20000))} for w in range(2)]
+    stop = threading.Event()
+    bad = []
+
+    def write(doc):
+        while not stop.is_set():
+            sinew_io.write_json(path, doc)
+
+    def read():
+        for _ in range(300):
+            try:
+                with open(path) as f:
+                    if json.load(f) not in docs:
+                        bad.append("mixed")
+            except FileNotFoundError:
+                pass
+            except json.JSONDecodeError:
+                bad.append("partial")
+
+    writers = [threading.Thread(target=write, args=(d,)) for d in docs]
+    for t in writers:
+        t.start()
+    read()
+    stop.set()
+    for t in writers:
+        t.join()
+    assert not bad
+    assert os.listdir(tmp_path) == ["fibers.json"]
+
+
+def test_a_failing_write_keeps_the_old_file_and_no_temp(tmp_path):
+    path = tmp_path / "report.json"
+    path.write_text(OLD_REPORT)
+    with pytest.raises(TypeError):  # not serialisable, halfway through the document
+        sinew_io.write_json(str(path), {"x": list(range(10000)), "y": object()})
+    assert path.read_text() == OLD_REPORT and os.listdir(tmp_path) == ["report.json"]
