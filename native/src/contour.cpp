@@ -1,25 +1,21 @@
 // Contours: least-squares cubic B-spline fits of strokes drawn on a slicing plane.
+#include "message.h"
+
+#include <sinew/contour.h>
 #include <sinew/error.h>
-#include <sinew/muscle.h>
 
 #include <Eigen/Cholesky>
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
 
 namespace sinew {
 
 namespace {
 
-constexpr int kDegree = 3;
+using detail::fmt;
 
-std::string fmt(const Eigen::Vector3d& p) {
-  std::ostringstream s;
-  s.precision(4);
-  s << "(" << p.x() << ", " << p.y() << ", " << p.z() << ")";
-  return s.str();
-}
+constexpr int kDegree = 3;
 
 // Span index k with knots[k] <= t < knots[k+1] (the last span for t = 1).
 int find_span(const std::vector<double>& U, int n, double t) {

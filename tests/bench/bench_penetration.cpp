@@ -2,7 +2,7 @@
 // label volume, the middle control point of one contour, clear and colliding with bone.
 #include "bench_muscle_common.h"
 
-#include <sinew/context.h>
+#include <sinew/penetration.h>
 
 #include <benchmark/benchmark.h>
 

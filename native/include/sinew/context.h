@@ -1,41 +1,17 @@
 #pragma once
-// Muscle modeling against a label volume: the penetration check (a contour vertex swept about
-// the medial axis must stay in allowed regions) and the context of a muscle region (its
-// connected component, principal axes, oriented box, a suggested slicing plane and the room
-// to bone and skin). Label volumes hold region ids as values (DESIGN section 4).
-#include <sinew/muscle.h>
+// The context of a muscle region in a label volume (paper section 5; the automatic axis
+// estimation the paper leaves as future work): its connected component, principal axes
+// (PCA), oriented bounding box, a suggested slicing plane and the room to bone and skin; and
+// what a slicing plane cuts of a volume, so strokes are drawn in context. Label volumes hold
+// region ids as values (DESIGN section 4).
+#include <sinew/contour.h>
 #include <sinew/volume.h>
 
 #include <array>
-#include <string>
+#include <cstdint>
 #include <vector>
 
 namespace sinew {
-
-// Throws Error naming the muscle and station when a cross-section leaves the volume's box.
-void check_inside_volume(const std::string& name, const MuscleShape& shape, const Volume& volume);
-
-struct PenetrationResult {
-  bool ok = true;
-  std::vector<int> stations;               // the stations checked
-  std::vector<int> colliding_stations;
-  std::vector<Eigen::Vector3d> hit_points;  // first offending voxel centre per colliding station
-  std::vector<int> hit_labels;              // its region id (-1: outside the volume)
-  // Per checked station, the largest half-width (mm) at which the swept path stays allowed,
-  // found by shrinking it from the current one (the current half-width where nothing collides).
-  std::vector<double> safe_half_width;
-  std::string message;                      // what collides where, for the user
-};
-
-// Sweeps the contour vertex of each station about the medial axis (half a cross-section
-// boundary, the side of `contour`: 0 = a, 1 = b) and looks up every voxel it passes.
-// control_point >= 0 checks only the stations that control point of that contour moves
-// (its B-spline support); -1 checks all stations.
-PenetrationResult check_penetration(const MuscleSpec& spec, const MuscleShape& shape, const Volume& labels,
-                                    const std::vector<int>& allowed_ids, int contour, int control_point);
-// Both sides at every station.
-PenetrationResult check_muscle_penetration(const MuscleSpec& spec, const MuscleShape& shape,
-                                           const Volume& labels, const std::vector<int>& allowed_ids);
 
 struct RegionContext {
   std::int64_t voxel_count = 0;          // of the connected component
