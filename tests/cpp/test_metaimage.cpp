@@ -33,7 +33,7 @@ void check_type(const std::string& type, double offset) {
         "CompressedData = True\nCompressedDataSize = " + std::to_string(zdata.size()) + "\n"));
     write_bytes(dir + "/" + tag + ".mha", header(type, big, "LOCAL") + data);
     write_bytes(dir + "/" + tag + "_z.mha", header(type, big, "LOCAL", "CompressedData = True\n") + zdata);
-    for (const std::string name : {tag + ".mhd", tag + "_z.mhd", tag + ".mha", tag + "_z.mha"}) {
+    for (const std::string& name : {tag + ".mhd", tag + "_z.mhd", tag + ".mha", tag + "_z.mha"}) {
       Volume v = read_volume(dir + "/" + name);
       ASSERT_EQ(v.dims, (std::array<std::int64_t, 3>{4, 3, 2})) << name;
       for (std::size_t i = 0; i < 24; ++i)

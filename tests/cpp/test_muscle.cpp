@@ -111,7 +111,9 @@ TEST(Fibers, SunflowerFibersLieInTheirCrossSectionsInsideTheSurface) {
       EXPECT_NEAR(rel.dot(sh.tangent[i]), 0.0, 1e-9);  // in the cross-section's plane
       const double x = rel.dot(sh.normal[i]) / sh.half_width[i], y = rel.dot(sh.binormal[i]) / sh.depth[i];
       EXPECT_LE(std::hypot(x, y), m.fiber_extent + 1e-9);
-      if (i > 0 && i + 1 < fb.stations) EXPECT_TRUE(inside_mesh(sh.surface, fb.point(f, i))) << f << " " << i;
+      if (i > 0 && i + 1 < fb.stations) {
+        EXPECT_TRUE(inside_mesh(sh.surface, fb.point(f, i))) << f << " " << i;
+      }
     }
   // Fibers keep their normalised polar coordinates from station to station.
   for (int f = 0; f < fb.fiber_count; f += 7) {

@@ -67,7 +67,7 @@ void check_type(std::int16_t datatype, double offset) {
     pair.vox_offset = 0;
     write_bytes(tag + ".hdr", pair.bytes(big));
     write_bytes(tag + ".img", data);
-    for (const std::string path : {tag + ".nii", tag + ".nii.gz", tag + ".hdr", tag + ".img"}) {
+    for (const std::string& path : {tag + ".nii", tag + ".nii.gz", tag + ".hdr", tag + ".img"}) {
       Volume v = read_volume(path);
       ASSERT_EQ(v.dims, (std::array<std::int64_t, 3>{4, 3, 2})) << path;
       for (std::size_t i = 0; i < 24; ++i)

@@ -128,8 +128,9 @@ TEST(Voxelize, TendonMaskOnlyAlongTendonSegments) {
     const auto c = it.getCoord();
     const Eigen::Vector3d p(c.x(), c.y(), c.z());
     EXPECT_LT(segment_distance(p, pts[2], pts[4]), 3.5);
-    if (segment_distance(p, pts[0], pts[2]) > segment_distance(p, pts[2], pts[4]))
+    if (segment_distance(p, pts[0], pts[2]) > segment_distance(p, pts[2], pts[4])) {
       EXPECT_FLOAT_EQ(*it, mv.muscle(c.x(), c.y(), c.z()));  // same weight where tendon is nearest
+    }
   }
   // Across the junction too, the tendon weight is that of the distance to the tendon part.
   const double s = 7.0 / 5.0;
@@ -137,8 +138,11 @@ TEST(Voxelize, TendonMaskOnlyAlongTendonSegments) {
     for (int j = 10; j < 23; ++j)
       for (int i = 8; i < 24; ++i) {
         const double d = segment_distance(Eigen::Vector3d(i, j, k), pts[2], pts[4]);
-        if (d < 3.5 - 1e-4) ASSERT_NEAR(mv.tendon(i, j, k), std::exp(-d * d / (2 * s * s)), 1e-5);
-        else if (d > 3.5 + 1e-4) ASSERT_EQ(mv.tendon(i, j, k), 0.0f);
+        if (d < 3.5 - 1e-4) {
+          ASSERT_NEAR(mv.tendon(i, j, k), std::exp(-d * d / (2 * s * s)), 1e-5);
+        } else if (d > 3.5 + 1e-4) {
+          ASSERT_EQ(mv.tendon(i, j, k), 0.0f);
+        }
       }
   EXPECT_EQ(mv.tendon(6, 16, 16), 0.0f);
   EXPECT_FLOAT_EQ(mv.tendon(24, 16, 16), 1.0f);
