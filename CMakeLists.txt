@@ -6,6 +6,13 @@ project(sinew VERSION 0.1.0 LANGUAGES CXX)
 option(SINEW_BUILD_PYTHON "Build the Python module and stage the add-on package and its zip" ON)
 option(SINEW_BUILD_TESTS "Build the C++ tests (needs GoogleTest)" ON)
 option(SINEW_BUILD_BENCHMARKS "Build the Google Benchmark binaries (needs Google Benchmark)" ON)
+# Reliability builds (docs/reliability.md), each in a build folder of its own:
+# SINEW_SANITIZE instruments every target we build (`./run sanitize`: address,undefined with
+# gcc); SINEW_BUILD_FUZZERS builds the libFuzzer targets in tests/fuzz (clang only) against an
+# ASan+UBSan, coverage-instrumented core (`./run fuzz`).
+set(SINEW_SANITIZE "" CACHE STRING
+    "Sanitizers for every target we build, as -fsanitize= takes them (e.g. address,undefined)")
+option(SINEW_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang and libFuzzer)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -17,6 +24,35 @@ get_property(SINEW_MULTI_CONFIG GLOBAL PROPERTY GENERATOR_IS_MULTI_CONFIG)
 if(NOT SINEW_MULTI_CONFIG AND NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type (Debug, Release, RelWithDebInfo, MinSizeRel)" FORCE)
   set_property(CACHE CMAKE_BUILD_TYPE PROPERTY STRINGS Debug Release RelWithDebInfo MinSizeRel)
+endif()
+
+if(SINEW_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SINEW_BUILD_FUZZERS needs clang (libFuzzer is clang's), not "
+                        "${CMAKE_CXX_COMPILER_ID}: configure a build folder of its own with "
+                        "CC=clang CXX=clang++ (Debian: clang and libclang-rt-14-dev), or run ./run fuzz")
+  endif()
+  if(NOT SINEW_SANITIZE)
+    set(SINEW_SANITIZE address,undefined)  # a finding is a sanitizer report, not only a crash
+  endif()
+endif()
+if(SINEW_SANITIZE)
+  # Every report ends the process (UBSan only prints by default), with stacks that name lines.
+  # One exception: alignment reports stay recoverable so that tests/sanitizers/ubsan.supp can
+  # name the one in TBB's concurrent_hash_map (OpenVDB's accessor registry); run with
+  # UBSAN_OPTIONS=halt_on_error=1, every other alignment report still ends the process.
+  add_compile_options(-fsanitize=${SINEW_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  if(SINEW_SANITIZE MATCHES "undefined|alignment")
+    add_compile_options(-fsanitize-recover=alignment)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+      add_compile_options(-fsanitize-ignorelist=${PROJECT_SOURCE_DIR}/tests/sanitizers/ubsan-ignorelist.txt)
+    endif()
+  endif()
+  add_link_options(-fsanitize=${SINEW_SANITIZE})
+endif()
+if(SINEW_BUILD_FUZZERS)
+  # Coverage feedback in the core too; the fuzz targets add libFuzzer's main (tests/fuzz).
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 # A pybind11 module with hidden visibility segfaults in openvdb::initialize() (DESIGN 8):
@@ -81,4 +117,7 @@ if(SINEW_BUILD_TESTS OR SINEW_BUILD_BENCHMARKS)
 endif()
 if(SINEW_BUILD_PYTHON)
   add_subdirectory(addon)
+endif()
+if(SINEW_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
 endif()
