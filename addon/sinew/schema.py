@@ -43,7 +43,7 @@ CLASSIFICATION_FIELDS = {
     "margin": _range(0.0, 1.0),
     "class_mass_normalisation": boolean,
     "knn": _count(1, 100),
-    "dense_max": _count(0, 20000),  # the complete graph is dense_max^2 weights
+    "dense_max": _count(0, 5000),  # the complete graph holds dense_max^2 weights (200 MB at 5000)
     "tolerance": _range(1e-12, 1.0),
     "step": _range(0.05, 10.0),
     "min_alpha": _range(0.0, 1.0),
