@@ -1,7 +1,7 @@
 // Headerless samples: the first 8 input bytes choose the layout (what a user types into the
 // import dialog or a session's `raw` block), the rest is the file.
 //   byte 0: sample type (low 4 bits, mod 10), big endian (bit 7)
-//   bytes 1-3: each dimension: bits 0-5 the size 0..63; bit 6 makes it huge (2^(31+size%33)),
+//   bytes 1-3: each dimension: bits 0-5 the size 0..63; bit 6 makes it huge (2^(31+size%32)),
 //              bit 7 negative
 //   byte 4: header bytes 0..127; bit 7 makes it negative
 //   bytes 5-7: spacing per axis: 0 zero, 255 NaN, 254 +inf, 253 -1, else byte/16
@@ -14,7 +14,7 @@ namespace {
 
 std::int64_t dim(std::uint8_t b) {
   std::int64_t d = b & 0x3f;
-  if (b & 0x40) d = std::int64_t(1) << (31 + d % 33);
+  if (b & 0x40) d = std::int64_t(1) << (31 + d % 32);
   return (b & 0x80) ? -d : d;
 }
 

@@ -300,7 +300,11 @@ def dicom_elements(data):
         else:
             n = struct.unpack_from("<H", data, i + 6)[0]
             i += 8
-        assert n != 0xFFFFFFFF, "undefined lengths are not in the samples"
+        if n == 0xFFFFFFFF:  # a sequence of undefined length: kept whole, up to its delimiter
+            end = data.index(b"\xfe\xff\xdd\xe0\x00\x00\x00\x00", i) + 8
+            out.append((g, e, "SQ?", data[i:end]))
+            i = end
+            continue
         out.append((g, e, vr, data[i:i + n]))
         i += n
     return out
@@ -309,6 +313,10 @@ def dicom_elements(data):
 def dicom_encode(elements, implicit=False):
     meta, body = b"", b""
     for g, e, vr, v in elements:
+        if vr == "SQ?":  # undefined length, items as they were (explicit VR only)
+            if not implicit:
+                body += struct.pack("<HH2sHI", g, e, b"SQ", 0, 0xFFFFFFFF) + v
+            continue
         if len(v) % 2:
             v += b"\0" if vr in ("UI", "OB", "OW") else b" "
         if g == 2 or not implicit:
