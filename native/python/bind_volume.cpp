@@ -2,6 +2,7 @@
 
 #include <sinew/error.h>
 #include <sinew/io.h>
+#include <sinew/memory.h>
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
@@ -65,6 +66,11 @@ void bind_volume(py::module_& m) {
                std::to_string(v.dims[2]) + " " + value_type_name(v.original_type) + ">";
       });
 
+  m.def("memory_limit", &memory_limit,
+        "Largest allocation (bytes) a reader may make; half the machine's memory unless "
+        "SINEW_MEMORY_LIMIT or set_memory_limit says otherwise.");
+  m.def("set_memory_limit", &set_memory_limit, py::arg("bytes"),
+        "Sets the memory limit of this process in bytes; 0 returns to the default.");
   m.def("read_volume", &read_volume, py::arg("path"), py::call_guard<py::gil_scoped_release>(),
         "Read a CT file or DICOM series folder (format chosen by extension).");
   m.def("read_nrrd", &read_nrrd, py::arg("path"), py::call_guard<py::gil_scoped_release>());
