@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <tuple>
 
@@ -44,6 +45,13 @@ Ray camera_ray(const Camera& c, double px, double py) {
 }
 
 std::vector<std::array<int, 2>> brush_offsets(double radius_px) {
+  if (std::isnan(radius_px)) throw Error("brush radius must be a number of pixels, got NaN");
+  if (radius_px > kMaxBrushRadiusPx) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "brush radius %g px exceeds the limit of %g px", radius_px,
+                  kMaxBrushRadiusPx);
+    throw Error(buf);
+  }
   std::vector<std::array<int, 2>> offsets{{0, 0}};
   const int r = static_cast<int>(std::floor(std::max(0.0, radius_px)));
   for (int dy = -r; dy <= r; ++dy)

@@ -33,11 +33,16 @@ struct Camera {
 
 // The world ray through a pixel position (x right, y down, in pixels).
 Ray camera_ray(const Camera& camera, double px, double py);
+// Largest brush radius in pixels: 50 px is a disc of 7,845 rays, already far more than a click
+// needs (the default is 3); 2,000 px would be 12.6 million rays and gigabytes from one mark.
+constexpr double kMaxBrushRadiusPx = 50.0;
+
 // The brush: rays through every pixel centre within radius_px of the pixel (the pixel's own
-// ray always included), so one click gives a small bundle of rays.
+// ray always included), so one click gives a small bundle of rays. A radius above
+// kMaxBrushRadiusPx, or NaN, is an Error; a negative one is the pixel alone.
 std::vector<Ray> brush_rays(const Camera& camera, double px, double py, double radius_px);
 // The brush's pixel offsets (dx, dy) within radius_px, the clicked pixel (0, 0) first; the
-// Blender viewport casts its own rays through the same pixels.
+// Blender viewport casts its own rays through the same pixels. Same limit as brush_rays.
 std::vector<std::array<int, 2>> brush_offsets(double radius_px);
 
 // A ray given in voxel coordinates (voxel centres at integers) mapped to world.
