@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <optional>
 
@@ -79,23 +80,19 @@ bool flag(const std::string& path, const Header& h, const std::string& key) {
   const std::string v = lower(field(h, key, "false"));
   if (v == "true" || v == "1") return true;
   if (v == "false" || v == "0") return false;
-  throw FileError(path, "field '" + key + "' must be True or False, got '" + v + "'");
+  throw FileError(path, "field '" + key + "' must be True or False, got '" + excerpt(v, 40) + "'");
 }
 
 std::vector<double> numbers(const std::string& path, const std::string& name,
                             const std::string& text, std::size_t count) {
-  auto v = parse_numbers(path, name, text);
+  auto v = parse_finite(path, name, text);
   if (v.size() != count)
     throw FileError(path, "field '" + name + "' needs " + std::to_string(count) + " numbers, has " +
                               std::to_string(v.size()));
-  for (double x : v)
-    if (!std::isfinite(x)) throw FileError(path, "field '" + name + "' is not finite");
   return v;
 }
 
-}  // namespace
-
-Volume read_metaimage(const std::string& path) {
+Volume read_metaimage_file(const std::string& path) {
   const Header h = parse_header(path);
   const std::string object = field(h, "objecttype", "Image");
   if (lower(object) != "image") throw FileError(path, "MetaImage ObjectType '" + object + "' is not an Image");
@@ -106,10 +103,7 @@ Volume read_metaimage(const std::string& path) {
   const auto sizes = numbers(path, "DimSize", field(h, "dimsize"), n);
   Volume vol;
   vol.dims = {1, 1, 1};
-  for (std::size_t a = 0; a < n; ++a) {
-    if (sizes[a] != std::floor(sizes[a])) throw FileError(path, "DimSize must be whole numbers");
-    vol.dims[a] = static_cast<std::int64_t>(sizes[a]);
-  }
+  for (std::size_t a = 0; a < n; ++a) vol.dims[a] = whole_dimension(path, "DimSize", sizes[a]);
   check_dims(path, vol.dims);
 
   const std::string type_name = field(h, "elementtype");
@@ -145,7 +139,8 @@ Volume read_metaimage(const std::string& path) {
     A.block<3, 1>(0, a) = direction.col(a) * spacing[a];
     A(a, 3) = offset[a];
   }
-  if (std::abs(A.block<3, 3>(0, 0).determinant()) < 1e-12)
+  const double det = A.block<3, 3>(0, 0).determinant();
+  if (!std::isfinite(det) || std::abs(det) < 1e-12)
     throw FileError(path, "MetaImage spacing or TransformMatrix is degenerate");
   vol.index_to_world = A;
   vol.original_type = *type;
@@ -168,23 +163,25 @@ Volume read_metaimage(const std::string& path) {
   }
   const std::int64_t fsize = file_size(data_path);
   const std::size_t count = vol.voxel_count();
-  const std::int64_t bytes = static_cast<std::int64_t>(count * value_type_size(*type));
-  const auto header_size = numbers(path, "HeaderSize", field(h, "headersize", "0"), 1)[0];
+  const std::int64_t bytes = checked_mul(path, static_cast<std::int64_t>(count),
+                                         static_cast<std::int64_t>(value_type_size(*type)), "the data size");
+  const std::int64_t header_size =
+      whole_number(path, "HeaderSize", numbers(path, "HeaderSize", field(h, "headersize", "0"), 1)[0], -1,
+                   std::numeric_limits<std::int64_t>::max(), "bytes");
   if (header_size == -1) {
     if (compressed) throw FileError(path, "HeaderSize = -1 with compressed data is not supported");
     offset_bytes = std::max<std::int64_t>(fsize - bytes, 0);
   } else if (header_size > 0) {
-    offset_bytes = static_cast<std::int64_t>(header_size);  // from the data file's start, as MetaIO
-  } else if (header_size != 0) {
-    throw FileError(path, "bad HeaderSize " + field(h, "headersize"));
+    offset_bytes = header_size;  // from the data file's start, as MetaIO
   }
-  const std::int64_t avail = fsize - offset_bytes;
+  const std::int64_t avail = fsize - std::min(offset_bytes, fsize);
   std::string raw;
   if (compressed) {
     std::int64_t zsize = avail;
     if (h.fields.count("compresseddatasize")) {
-      zsize = static_cast<std::int64_t>(
-          numbers(path, "CompressedDataSize", field(h, "compresseddatasize"), 1)[0]);
+      zsize = whole_number(path, "CompressedDataSize",
+                           numbers(path, "CompressedDataSize", field(h, "compresseddatasize"), 1)[0], 0,
+                           std::numeric_limits<std::int64_t>::max(), "bytes");
       if (zsize <= 0 || zsize > avail)
         throw FileError(data_path, "compressed data is truncated: CompressedDataSize " +
                                        std::to_string(zsize) + ", the file has " +
@@ -192,6 +189,7 @@ Volume read_metaimage(const std::string& path) {
     }
     if (zsize <= 0) throw FileError(data_path, "compressed data is missing");
     check_inflatable(data_path, zsize, bytes);
+    check_volume_memory(path, vol.dims, checked_add(path, bytes, zsize, "the memory needed"));
     raw = inflate(read_file(data_path, offset_bytes, zsize), static_cast<std::size_t>(bytes), data_path);
   } else {
     if (avail < bytes)
@@ -201,6 +199,7 @@ Volume read_metaimage(const std::string& path) {
     if (avail > bytes)
       throw FileError(data_path, "data length disagrees with the header: " + std::to_string(avail) +
                                      " bytes for " + std::to_string(bytes) + " expected");
+    check_volume_memory(path, vol.dims, bytes);
     raw = read_file(data_path, offset_bytes, bytes);
   }
   vol.values.resize(count);
@@ -214,6 +213,12 @@ Volume read_metaimage(const std::string& path) {
   if (slope != 1 || inter != 0)
     for (float& v : vol.values) v = static_cast<float>(slope * v + inter);
   return vol;
+}
+
+}  // namespace
+
+Volume read_metaimage(const std::string& path) {
+  return guard_memory(path, [&] { return read_metaimage_file(path); });
 }
 
 }  // namespace sinew

@@ -71,6 +71,10 @@ Eigen::Matrix4d nifti_affine(const std::string& path, const RawHeader& h) {
   const int qform_code = h.i16(252), sform_code = h.i16(254);
   double pixdim[4];
   for (int i = 0; i < 4; ++i) pixdim[i] = h.f32(76 + 4 * i);
+  for (int i = 1; i < 4; ++i)
+    if (!std::isfinite(pixdim[i]))
+      throw FileError(path, "NIfTI pixdim[" + std::to_string(i) + "] is " + show_number(pixdim[i]) +
+                                ", not a finite voxel size");
   auto step = [&](int i) {
     const double d = std::abs(pixdim[i]);
     return std::isfinite(d) && d > 0 ? d : 1.0;
@@ -106,12 +110,12 @@ Eigen::Matrix4d nifti_affine(const std::string& path, const RawHeader& h) {
   const int space_unit = static_cast<unsigned char>(h.get<char>(123)) & 0x07;
   const double to_mm = space_unit == 1 ? 1000.0 : space_unit == 3 ? 0.001 : 1.0;
   A.block<3, 4>(0, 0) *= to_mm;
+  if (!A.allFinite() || !std::isfinite(A.block<3, 3>(0, 0).determinant()))
+    throw FileError(path, "NIfTI orientation (sform/qform) is too large to use");
   return A;
 }
 
-}  // namespace
-
-Volume read_nifti(const std::string& path) {
+Volume read_nifti_file(const std::string& path) {
   const std::string name = lower(std::filesystem::path(path).filename().string());
   // A pair is named by either half; the header is in .hdr, the samples in .img.
   std::string header_path = path, image_path = path;
@@ -176,20 +180,23 @@ Volume read_nifti(const std::string& path) {
     throw FileError(header_path, "NIfTI bitpix " + std::to_string(h.i16(72)) + " disagrees with datatype " +
                                      std::to_string(datatype));
   const double vox_offset = h.f32(108);
-  if (!(vox_offset >= 0) || vox_offset != std::floor(vox_offset) ||
-      (!pair && vox_offset < static_cast<double>(kHeaderBytes)))
-    throw FileError(header_path, "bad NIfTI vox_offset " + std::to_string(vox_offset));
+  // Bounded before the cast (a float can hold 3e38 or inf); files have it below 2^31.
+  if (!(vox_offset >= 0) || !std::isfinite(vox_offset) || vox_offset != std::floor(vox_offset) ||
+      vox_offset > 2147483647.0 || (!pair && vox_offset < static_cast<double>(kHeaderBytes)))
+    throw FileError(header_path, "bad NIfTI vox_offset " + show_number(vox_offset));
   vol.index_to_world = nifti_affine(header_path, h);
   vol.original_type = *type;
   vol.source = path;
 
   const std::size_t count = vol.voxel_count();
-  const std::int64_t bytes = static_cast<std::int64_t>(count * tsize);
+  const std::int64_t bytes = checked_mul(header_path, static_cast<std::int64_t>(count),
+                                         static_cast<std::int64_t>(tsize), "the data size");
   const std::int64_t offset = static_cast<std::int64_t>(vox_offset);
   std::string raw;
   if (gz) {
-    const std::int64_t needed = offset + bytes;
+    const std::int64_t needed = checked_add(path, offset, bytes, "the data size");
     check_inflatable(path, static_cast<std::int64_t>(compressed.size()), needed);
+    check_volume_memory(path, vol.dims, needed);
     raw = inflate(compressed, static_cast<std::size_t>(needed), path);
   } else {
     const std::int64_t avail = file_size(image_path) - offset;
@@ -200,6 +207,7 @@ Volume read_nifti(const std::string& path) {
     if (avail > bytes)
       throw FileError(image_path, "data length disagrees with the header: " + std::to_string(avail) +
                                       " bytes after vox_offset for " + std::to_string(bytes) + " expected");
+    check_volume_memory(image_path, vol.dims, bytes);
     raw = read_file(image_path, offset, bytes);
   }
   const char* samples = raw.data() + (gz ? offset : 0);
@@ -214,6 +222,12 @@ Volume read_nifti(const std::string& path) {
       for (float& v : vol.values) v = static_cast<float>(slope * v + b);
   }
   return vol;
+}
+
+}  // namespace
+
+Volume read_nifti(const std::string& path) {
+  return guard_memory(path, [&] { return read_nifti_file(path); });
 }
 
 }  // namespace sinew

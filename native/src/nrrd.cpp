@@ -8,9 +8,11 @@
 #include <zlib.h>
 #include <Eigen/LU>
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -58,12 +60,12 @@ std::vector<std::vector<double>> parse_vectors(const std::string& path, const st
   while (i < text.size()) {
     if (std::isspace(static_cast<unsigned char>(text[i]))) { ++i; continue; }
     if (text.compare(i, 4, "none") == 0) { out.emplace_back(); i += 4; continue; }
-    if (text[i] != '(') throw FileError(path, "field '" + field + "' is malformed: " + text);
+    if (text[i] != '(') throw FileError(path, field + ": malformed vector list '" + excerpt(text) + "'");
     const auto close = text.find(')', i);
     if (close == std::string::npos) throw FileError(path, "field '" + field + "' misses ')'");
     std::string inner = text.substr(i + 1, close - i - 1);
     for (char& c : inner) if (c == ',') c = ' ';
-    out.push_back(parse_numbers(path, field, inner));
+    out.push_back(parse_finite(path, field, inner));
     i = close + 1;
   }
   return out;
@@ -108,7 +110,7 @@ Header parse_header(const std::string& path) {
     if (line[0] == '#') { h.comments.push_back(line); continue; }
     if (line.find(":=") != std::string::npos) continue;  // key/value pairs: not needed
     const auto c = line.find(": ");
-    if (c == std::string::npos) throw FileError(path, "malformed NRRD header line: '" + line + "'");
+    if (c == std::string::npos) throw FileError(path, "malformed NRRD header line: '" + excerpt(line) + "'");
     const std::string key = lower(trim(line.substr(0, c)));
     const std::string value = trim(line.substr(c + 2));
     h.fields[key] = value;
@@ -128,29 +130,142 @@ std::string field(const Header& h, const std::string& key, const std::string& fa
   return it == h.fields.end() ? fallback : it->second;
 }
 
-// The data files of a detached header, in order.
-std::vector<std::string> data_files(const Header& h, const std::string& path) {
+// A "data file" pattern holding exactly one integer conversion (%d, %i, %u, with an optional 0
+// flag and width, e.g. %03d); "%%" is a literal '%'. Formatted here, never by printf: the
+// pattern comes from the file.
+class SlicePattern {
+ public:
+  SlicePattern(const std::string& path, const std::string& spec, const std::string& fmt) {
+    auto bad = [&](const std::string& why) {
+      return FileError(path,
+                       "data file: the pattern '" + excerpt(fmt) + "' in '" + excerpt(spec) + "' " + why +
+                           " (one integer conversion is allowed: %d, %i, %u or %0Nd; %% for a literal %)");
+    };
+    bool found = false;
+    for (std::size_t i = 0; i < fmt.size(); ++i) {
+      if (fmt[i] != '%') {
+        (found ? suffix_ : prefix_) += fmt[i];
+        continue;
+      }
+      if (i + 1 < fmt.size() && fmt[i + 1] == '%') {
+        (found ? suffix_ : prefix_) += '%';
+        ++i;
+        continue;
+      }
+      if (found) throw bad("has more than one conversion");
+      std::size_t j = i + 1;
+      if (j < fmt.size() && fmt[j] == '0') zero_ = true, ++j;
+      std::size_t width_digits = 0;
+      while (j < fmt.size() && std::isdigit(static_cast<unsigned char>(fmt[j]))) {
+        width_ = width_ * 10 + (fmt[j] - '0');
+        ++j;
+        if (++width_digits > 2) throw bad("has too wide a field");
+      }
+      if (j >= fmt.size() || (fmt[j] != 'd' && fmt[j] != 'i' && fmt[j] != 'u'))
+        throw bad("has a conversion other than an integer one");
+      unsigned_ = fmt[j] == 'u';
+      found = true;
+      i = j;
+    }
+    if (!found) throw bad("has no conversion");
+  }
+
+  std::string format(const std::string& path, std::int64_t i) const {
+    if (unsigned_ && i < 0)
+      throw FileError(path, "data file: %u cannot format the negative index " + std::to_string(i));
+    const bool negative = i < 0;
+    // Digits of |i| without negating (INT64_MIN has no positive twin).
+    std::string digits;
+    std::uint64_t u =
+        negative ? std::uint64_t(0) - static_cast<std::uint64_t>(i) : static_cast<std::uint64_t>(i);
+    do digits.insert(digits.begin(), char('0' + u % 10));
+    while ((u /= 10) != 0);
+    std::string number = digits;
+    const std::size_t width = static_cast<std::size_t>(width_);
+    if (zero_) {
+      const std::size_t room = width > (negative ? 1u : 0u) ? width - (negative ? 1u : 0u) : 0u;
+      if (number.size() < room) number.insert(0, room - number.size(), '0');
+      if (negative) number.insert(0, 1, '-');
+    } else {
+      if (negative) number.insert(0, 1, '-');
+      if (number.size() < width) number.insert(0, width - number.size(), ' ');
+    }
+    return prefix_ + number + suffix_;
+  }
+
+ private:
+  std::string prefix_, suffix_;
+  bool zero_ = false, unsigned_ = false;
+  int width_ = 0;
+};
+
+std::string count_text(__int128 n) {
+  std::string out;
+  do out.insert(out.begin(), char('0' + int(n % 10)));
+  while ((n /= 10) != 0);
+  return out;
+}
+
+std::vector<std::string> split(const std::string& text) {
+  std::istringstream in(text);
+  std::vector<std::string> out;
+  std::string tok;
+  while (in >> tok) out.push_back(tok);
+  return out;
+}
+
+// The most data files the sizes allow: one per slice of the axes above `subdim` (the dimension
+// of the data in each file, by default one less than the volume's).
+std::int64_t max_data_files(const std::array<std::int64_t, 3>& dims, std::int64_t subdim) {
+  std::int64_t n = 1;
+  for (std::int64_t a = subdim; a < 3; ++a) n *= dims[static_cast<std::size_t>(a)];
+  return n;
+}
+
+// The data files of a detached header, in order. Their number is checked against the sizes
+// before any name is made: a range of 2^63 files is refused at once, not looped through.
+std::vector<std::string> data_files(const Header& h, const std::string& path,
+                                    const std::array<std::int64_t, 3>& dims) {
   std::string spec = field(h, "data file", field(h, "datafile"));
   if (spec.empty()) return {};
   const std::string dir = dirname(path);
   std::vector<std::string> files;
-  if (spec.rfind("LIST", 0) == 0) {
+  const auto tokens = split(spec);
+  if (!tokens.empty() && tokens[0] == "LIST") {
+    if (tokens.size() > 2)
+      throw FileError(path, "data file: 'LIST' takes at most a subdimension, got '" + excerpt(spec) + "'");
+    const std::int64_t subdim = tokens.size() == 2 ? parse_integer(path, "data file", tokens[1], 1, 3) : 2;
+    const std::int64_t most = max_data_files(dims, subdim);
+    if (static_cast<std::int64_t>(h.list_files.size()) > most)
+      throw FileError(path, "data file: LIST names " + std::to_string(h.list_files.size()) +
+                                " files, more than the " + std::to_string(most) + " the sizes allow");
     for (const auto& f : h.list_files) files.push_back(join_path(dir, f));
     if (files.empty()) throw FileError(path, "'data file: LIST' names no files");
     return files;
   }
-  std::istringstream in(spec);
-  std::string fmt;
-  in >> fmt;
-  long long first, last, step;
-  if (fmt.find('%') != std::string::npos && (in >> first >> last >> step)) {
-    if (step == 0 || (last - first) / step < 0 || (last - first) / step > 1000000)
-      throw FileError(path, "bad data file range in '" + spec + "'");
-    for (long long i = first; step > 0 ? i <= last : i >= last; i += step) {
-      char name[4096];
-      std::snprintf(name, sizeof name, fmt.c_str(), i);
-      files.push_back(join_path(dir, name));
-    }
+  if (tokens.size() >= 4 && tokens[0].find('%') != std::string::npos) {
+    if (tokens.size() > 5)
+      throw FileError(
+          path, "data file: '" + excerpt(spec) + "' has more than <pattern> <min> <max> <step> [<subdim>]");
+    const SlicePattern pattern(path, spec, tokens[0]);
+    constexpr std::int64_t kLo = std::numeric_limits<std::int64_t>::min(),
+                           kHi = std::numeric_limits<std::int64_t>::max();
+    const std::int64_t first = parse_integer(path, "data file", tokens[1], kLo, kHi);
+    const std::int64_t last = parse_integer(path, "data file", tokens[2], kLo, kHi);
+    const std::int64_t step = parse_integer(path, "data file", tokens[3], kLo, kHi);
+    const std::int64_t subdim = tokens.size() == 5 ? parse_integer(path, "data file", tokens[4], 1, 3) : 2;
+    const __int128 span = static_cast<__int128>(last) - first;
+    if (step == 0 || (span != 0 && (span < 0) != (step < 0)))
+      throw FileError(path, "data file: bad range in '" + excerpt(spec) +
+                                "' (the step must be non-zero and lead from min to max)");
+    const __int128 count = span / step + 1;
+    const std::int64_t most = max_data_files(dims, subdim);
+    if (count > most)
+      throw FileError(path, "data file: '" + excerpt(spec) + "' names " + count_text(count) +
+                                " files, more than the " + std::to_string(most) + " the sizes allow");
+    for (std::int64_t k = 0; k < static_cast<std::int64_t>(count); ++k)
+      files.push_back(join_path(
+          dir, pattern.format(path, static_cast<std::int64_t>(first + static_cast<__int128>(k) * step))));
     return files;
   }
   return {join_path(dir, spec)};
@@ -158,7 +273,9 @@ std::vector<std::string> data_files(const Header& h, const std::string& path) {
 
 }  // namespace
 
-Volume read_nrrd(const std::string& path) {
+namespace {
+
+Volume read_nrrd_file(const std::string& path) {
   const Header h = parse_header(path);
   const std::string type_name = lower(need(h, path, "type"));
   const auto type = nrrd_type(type_name);
@@ -169,10 +286,7 @@ Volume read_nrrd(const std::string& path) {
     throw FileError(path, "only 3-dimensional scalar volumes are supported (dimension: " +
                               need(h, path, "dimension") + ", sizes: " + need(h, path, "sizes") + ")");
   Volume vol;
-  for (int a = 0; a < 3; ++a) {
-    if (sizes[a] != std::floor(sizes[a])) throw FileError(path, "sizes must be whole numbers");
-    vol.dims[a] = static_cast<std::int64_t>(sizes[a]);
-  }
+  for (int a = 0; a < 3; ++a) vol.dims[a] = whole_dimension(path, "sizes", sizes[a]);
   check_dims(path, vol.dims);
   const std::string encoding = lower(need(h, path, "encoding"));
   const bool gzip = encoding == "gzip" || encoding == "gz";
@@ -195,17 +309,18 @@ Volume read_nrrd(const std::string& path) {
       for (int r = 0; r < 3; ++r) A(r, a) = dirs[a][r];
     }
   } else if (h.fields.count("spacings")) {
-    const auto sp = parse_numbers(path, "spacings", field(h, "spacings"));
+    const auto sp = parse_finite(path, "spacings", field(h, "spacings"));
     if (sp.size() != 3) throw FileError(path, "'spacings' needs 3 values");
-    for (int a = 0; a < 3; ++a) A(a, a) = std::isfinite(sp[a]) ? sp[a] : 1.0;
+    for (int a = 0; a < 3; ++a) A(a, a) = sp[a];
   }
   if (h.fields.count("space origin")) {
     const auto o = parse_vectors(path, "space origin", field(h, "space origin"));
     if (o.size() != 1 || o[0].size() != 3) throw FileError(path, "'space origin' needs one 3-vector");
     for (int r = 0; r < 3; ++r) A(r, 3) = o[0][r];
   }
-  if (std::abs(A.block<3, 3>(0, 0).determinant()) < 1e-12)
-    throw FileError(path, "space directions are degenerate (zero or parallel axes)");
+  const double det = A.block<3, 3>(0, 0).determinant();
+  if (!std::isfinite(det)) throw FileError(path, "space directions are too large to invert");
+  if (std::abs(det) < 1e-12) throw FileError(path, "space directions are degenerate (zero or parallel axes)");
   vol.index_to_world = A;
   vol.original_type = *type;
   vol.source = path;
@@ -214,10 +329,14 @@ Volume read_nrrd(const std::string& path) {
 
   // Data.
   const std::size_t count = vol.voxel_count();
-  const std::size_t bytes = count * tsize;
-  const auto files = data_files(h, path);
-  std::int64_t line_skip = std::stoll(field(h, "line skip", field(h, "lineskip", "0")));
-  std::int64_t byte_skip = std::stoll(field(h, "byte skip", field(h, "byteskip", "0")));
+  const std::size_t bytes = static_cast<std::size_t>(
+      checked_mul(path, static_cast<std::int64_t>(count), static_cast<std::int64_t>(tsize), "the data size"));
+  const auto files = data_files(h, path, vol.dims);
+  constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
+  const std::int64_t line_skip =
+      parse_integer(path, "line skip", field(h, "line skip", field(h, "lineskip", "0")), 0, kMax);
+  const std::int64_t byte_skip =
+      parse_integer(path, "byte skip", field(h, "byte skip", field(h, "byteskip", "0")), -1, kMax);
   std::vector<std::pair<std::string, std::int64_t>> parts;  // file, offset
   if (files.empty()) {
     if (h.data_offset < 0) throw FileError(path, "NRRD header has no data and no 'data file'");
@@ -235,8 +354,10 @@ Volume read_nrrd(const std::string& path) {
   const std::size_t per_part = bytes / parts.size();
   // Before allocating: each part must be long enough for its share (raw bytes, at least one
   // character per ascii sample, what deflate could hold).
+  std::int64_t largest_part = 0;
   for (const auto& [file, offset] : parts) {
     const std::int64_t avail = file_size(file) - offset;
+    largest_part = std::max(largest_part, avail);
     const std::int64_t share = static_cast<std::int64_t>(ascii ? per_part / tsize : per_part);
     if (gzip) check_inflatable(file, avail, share);
     else if (avail < share)
@@ -244,6 +365,9 @@ Volume read_nrrd(const std::string& path) {
                                 (ascii ? " samples" : " bytes") + ", the file has " +
                                 std::to_string(std::max<std::int64_t>(avail, 0)) + " bytes");
   }
+  // The volume, and what one part needs while it is decoded (its bytes; gzip: also the stream).
+  const std::int64_t decode = ascii ? 0 : static_cast<std::int64_t>(per_part) + (gzip ? largest_part : 0);
+  check_volume_memory(path, vol.dims, decode);
   vol.values.resize(count);
   std::size_t done = 0;
   for (auto& [file, offset] : parts) {
@@ -282,7 +406,8 @@ Volume read_nrrd(const std::string& path) {
     } else {
       std::int64_t avail = fsize - off;
       if (byte_skip == -1) off = fsize - static_cast<std::int64_t>(per_part);
-      else off += byte_skip;
+      else
+        off = checked_add(file, off, byte_skip, "byte skip");
       avail = fsize - off;
       if (avail < static_cast<std::int64_t>(per_part))
         throw FileError(file, "data is truncated: the header needs " + std::to_string(per_part) +
@@ -296,6 +421,12 @@ Volume read_nrrd(const std::string& path) {
     done += n;
   }
   return vol;
+}
+
+}  // namespace
+
+Volume read_nrrd(const std::string& path) {
+  return guard_memory(path, [&] { return read_nrrd_file(path); });
 }
 
 void write_nrrd(const std::string& path, const Volume& vol) {
@@ -316,6 +447,7 @@ void write_nrrd(const std::string& path, const Volume& vol) {
     if (!out) throw FileError(path, "cannot open for writing");
     out << hdr.str();
     out.close();
+    if (!out) throw FileError(path, "write failed (disk full?)");
     gzFile gz = gzopen(tmp.c_str(), "ab6");
     if (!gz) throw FileError(path, "cannot open for gzip writing");
     const char* data = reinterpret_cast<const char*>(vol.values.data());

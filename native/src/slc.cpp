@@ -9,6 +9,7 @@
 #include <sinew/io.h>
 
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 
@@ -26,8 +27,10 @@ class Cursor {
   std::int64_t integer(const char* what) {
     const std::string tok = token(what);
     char* end = nullptr;
+    errno = 0;
     const long long v = std::strtoll(tok.c_str(), &end, 10);
-    if (*end != '\0') throw FileError(path_, std::string("SLC ") + what + " is not an integer: '" + tok + "'");
+    if (*end != '\0' || errno == ERANGE)
+      throw FileError(path_, std::string("SLC ") + what + " is not an integer: '" + tok + "'");
     return v;
   }
   double real(const char* what) {
@@ -106,9 +109,7 @@ void decode_rle(const std::string& path, std::int64_t slice, const unsigned char
     throw corrupt("decodes to " + std::to_string(o) + " of " + std::to_string(out_size) + " bytes");
 }
 
-}  // namespace
-
-Volume read_slc(const std::string& path) {
+Volume read_slc_file(const std::string& path) {
   const std::string bytes = read_file(path);
   Cursor in(path, bytes);
   if (in.integer("magic number") != 11111) throw FileError(path, "not an SLC file (magic number is not 11111)");
@@ -148,6 +149,7 @@ Volume read_slc(const std::string& path) {
   for (int a = 0; a < 3; ++a) vol.index_to_world(a, a) = spacing[a];
   vol.original_type = ValueType::UInt8;
   vol.source = path;
+  check_volume_memory(path, vol.dims, plane);
   vol.values.resize(vol.voxel_count());
   std::string slice(static_cast<std::size_t>(plane), '\0');
   for (std::int64_t z = 0; z < vol.dims[2]; ++z) {
@@ -169,6 +171,12 @@ Volume read_slc(const std::string& path) {
     throw FileError(path, "data length disagrees with the header: " + std::to_string(in.left_after_space()) +
                               " bytes follow the last slice");
   return vol;
+}
+
+}  // namespace
+
+Volume read_slc(const std::string& path) {
+  return guard_memory(path, [&] { return read_slc_file(path); });
 }
 
 }  // namespace sinew

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 
 namespace sinew {
 
@@ -44,8 +46,16 @@ Eigen::Vector3d Volume::spacing() const {
 
 std::array<float, 2> Volume::value_range() const {
   if (values.empty()) return {0.0f, 0.0f};
-  auto [lo, hi] = std::minmax_element(values.begin(), values.end());
-  return {*lo, *hi};
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (float v : values)
+    if (std::isfinite(v)) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+  if (lo > hi)
+    throw Error((source.empty() ? std::string("volume") : source) +
+                ": has no finite values (every voxel is NaN or infinite), so it has no value range");
+  return {lo, hi};
 }
 
 void check_dims(const std::string& path, const std::array<std::int64_t, 3>& dims) {

@@ -35,6 +35,8 @@ struct Volume {
   float at(std::int64_t i, std::int64_t j, std::int64_t k) const { return values[index(i, j, k)]; }
   Eigen::Vector3d spacing() const;  // lengths of the affine's columns
   Eigen::Vector3d origin() const { return index_to_world.block<3, 1>(0, 3); }
+  // Smallest and largest finite value (NaN and infinite voxels are skipped); {0, 0} when empty.
+  // Throws Error when no voxel is finite: no window or background can be derived from it.
   std::array<float, 2> value_range() const;
 };
 
