@@ -4,8 +4,11 @@
 // RescaleSlope/Intercept are applied per slice. World coordinates are DICOM patient space (LPS).
 #include "io_detail.h"
 
+#include "dicom_check.h"
+
 #include <sinew/error.h>
 #include <sinew/io.h>
+#include <sinew/memory.h>
 
 #include <gdcmAttribute.h>
 #include <gdcmImageReader.h>
@@ -19,6 +22,7 @@
 #include <filesystem>
 #include <optional>
 #include <set>
+#include <stdexcept>
 
 namespace sinew {
 
@@ -65,22 +69,17 @@ std::vector<double> decimals(const std::string& file, const gdcm::DataSet& ds, s
   return v;
 }
 
-bool has_dicom_preamble(const std::string& file) {
-  std::error_code ec;
-  if (fs::file_size(file, ec) < 132 || ec) return false;
-  return read_file(file, 128, 4) == "DICM";
-}
-
 // The header of one file, without its pixel data; nullopt for files that are no DICOM image.
 std::optional<Slice> read_slice_header(const std::string& file) {
+  const DicomCheck check = check_dicom_structure(file);
+  if (!check.dicom && !ends_with(lower(file), ".dcm")) return std::nullopt;  // a README, a thumbnail
+  if (!check.dicom) throw FileError(file, "not a DICOM file");
+  if (!check.problem.empty()) throw FileError(file, "corrupt DICOM file: " + check.problem);
   gdcm::Reader reader;
   reader.SetFileName(file.c_str());
   const gdcm::Tag pixel_data(0x7fe0, 0x0010);
-  if (!reader.ReadUpToTag(pixel_data, {pixel_data})) {  // stops at the pixel data's value
-    if (has_dicom_preamble(file) || ends_with(lower(file), ".dcm"))
-      throw FileError(file, "cannot read the DICOM header (corrupt or truncated file)");
-    return std::nullopt;
-  }
+  if (!reader.ReadUpToTag(pixel_data, {pixel_data}))  // stops at the pixel data's value
+    throw FileError(file, "cannot read the DICOM header (corrupt or truncated file)");
   const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
   if (!ds.FindDataElement(gdcm::Tag(0x0028, 0x0010)) || !ds.FindDataElement(gdcm::Tag(0x0028, 0x0011)))
     return std::nullopt;  // DICOMDIR, structured reports and other non-images
@@ -92,11 +91,14 @@ std::optional<Slice> read_slice_header(const std::string& file) {
   columns.SetFromDataSet(ds);
   s.rows = rows.GetValue();
   s.columns = columns.GetValue();
+  if (s.rows < 1 || s.columns < 1)
+    throw FileError(file, "DICOM Rows and Columns must be positive, got " + std::to_string(s.rows) + "x" +
+                              std::to_string(s.columns));
   const std::string frames = text(ds, 0x0028, 0x0008);
   if (!frames.empty()) {
     const auto n = parse_numbers(file, "NumberOfFrames", frames);
-    if (n.size() != 1 || !(n[0] >= 1)) throw FileError(file, "bad DICOM NumberOfFrames '" + frames + "'");
-    s.frames = static_cast<std::int64_t>(n[0]);
+    if (n.size() != 1) throw FileError(file, "bad DICOM NumberOfFrames '" + excerpt(frames, 40) + "'");
+    s.frames = whole_number(file, "NumberOfFrames", n[0], 1, kMaxVoxels / (s.rows * s.columns), "frames");
   }
   s.series_uid = text(ds, 0x0020, 0x000e);
   s.modality = text(ds, 0x0008, 0x0060);
@@ -131,7 +133,7 @@ std::optional<Slice> read_slice_header(const std::string& file) {
   if (!syntax.IsEncapsulated() && syntax != gdcm::TransferSyntax::DeflatedExplicitVRLittleEndian) {
     gdcm::Attribute<0x0028, 0x0100> bits_allocated;
     bits_allocated.SetFromDataSet(ds);
-    const std::int64_t needed = s.rows * s.columns * s.frames * bits_allocated.GetValue() / 8;
+    const std::int64_t needed = s.rows * s.columns * s.frames * std::int64_t(bits_allocated.GetValue()) / 8;
     const std::int64_t left = file_size(file) - static_cast<std::int64_t>(reader.GetStreamCurrentPosition());
     if (left < needed)
       throw FileError(file, "file is truncated: the pixel data needs " + std::to_string(needed) +
@@ -160,6 +162,7 @@ ValueType decode_pixels(const Slice& s, float* out) {
   gdcm::ImageReader reader;
   reader.SetFileName(s.file.c_str());
   if (!reader.Read()) throw FileError(s.file, "cannot read the DICOM image (corrupt or truncated file)");
+  // (The file passed check_structure in read_slice_header.)
   const gdcm::Image& image = reader.GetImage();
   const gdcm::PixelFormat& pf = image.GetPixelFormat();
   if (pf.GetSamplesPerPixel() != 1) throw FileError(s.file, "colour DICOM images are not supported");
@@ -170,6 +173,7 @@ ValueType decode_pixels(const Slice& s, float* out) {
   if (image.GetDimension(0) != s.columns || image.GetDimension(1) != s.rows ||
       image.GetBufferLength() != count * value_type_size(*type))
     throw FileError(s.file, "DICOM pixel data disagrees with Rows, Columns and NumberOfFrames");
+  check_allocation(image.GetBufferLength(), "the decoded pixel data", s.file);
   std::vector<char> buffer(image.GetBufferLength());
   if (!image.GetBuffer(buffer.data())) throw FileError(s.file, "cannot decode the DICOM pixel data");
   // GDCM hands out samples in the machine's byte order.
@@ -193,11 +197,7 @@ ValueType decode_pixels(const Slice& s, float* out) {
 
 std::string short_name(const std::string& file) { return fs::path(file).filename().string(); }
 
-}  // namespace
-
-Volume read_dicom_series(const std::string& path) {
-  // Every GDCM failure becomes a FileError here; its own console chatter only confuses.
-  [[maybe_unused]] static const bool quiet = (gdcm::Trace::WarningOff(), gdcm::Trace::ErrorOff(), true);
+Volume read_dicom_series_unguarded(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw FileError(path, "file not found");
   std::vector<Slice> slices;
@@ -276,11 +276,35 @@ Volume read_dicom_series(const std::string& path) {
   vol.index_to_world = A;
   vol.units = first.modality == "CT" ? "HU" : "";
   vol.source = path;
-  vol.values.resize(vol.voxel_count());
   const std::size_t per_file = static_cast<std::size_t>(first.columns * first.rows * first.frames);
+  // The volume, and one file's decoded samples (at most 8 bytes each) while it is converted.
+  check_volume_memory(path, vol.dims, static_cast<std::int64_t>(per_file) * 8);
+  vol.values.resize(vol.voxel_count());
   for (std::size_t k = 0; k < slices.size(); ++k)
     vol.original_type = decode_pixels(slices[k], vol.values.data() + k * per_file);
   return vol;
+}
+
+}  // namespace
+
+Volume read_dicom_series(const std::string& path) {
+  // Every GDCM failure becomes a FileError here; its own console chatter only confuses.
+  [[maybe_unused]] static const bool quiet = (gdcm::Trace::WarningOff(), gdcm::Trace::ErrorOff(), true);
+  return guard_memory(path, [&] {
+    try {
+      return read_dicom_series_unguarded(path);
+    } catch (const Error&) {
+      throw;
+    } catch (const std::bad_alloc&) {
+      throw;
+    } catch (const std::length_error&) {
+      throw;
+    } catch (const std::exception& e) {  // gdcm::Exception and the like
+      throw FileError(path, std::string("cannot read the DICOM data: ") + e.what());
+    } catch (...) {  // GDCM also throws bare strings
+      throw FileError(path, "cannot read the DICOM data (corrupt file)");
+    }
+  });
 }
 
 }  // namespace sinew

@@ -138,10 +138,17 @@ TEST(Dicom, BadFoldersAndFiles) {
   const std::string bytes = slurp(shared_data(kVhfSample + "/vhf.482.dcm"));
   write_bytes(cut + "/b.dcm", bytes.substr(0, bytes.size() / 2));
   expect_file_error(read_dicom_series, cut, "truncated", cut + "/b.dcm");
-  // Cut JPEG 2000 fragments fail in the decoder.
+  // Cut JPEG 2000 fragments are found by the structure check, before GDCM or the decoder.
   const std::string j2k = slurp(files_in(shared_data(kTotalSeg)).front());
   write_bytes(dir + "/cut.j2k.dcm", j2k.substr(0, j2k.size() - 10));
-  expect_file_error(read_dicom_series, dir + "/cut.j2k.dcm", "cannot decode");
+  expect_file_error(read_dicom_series, dir + "/cut.j2k.dcm", "truncated");
+  // A broken JPEG 2000 code stream in sound fragments fails in the decoder.
+  std::string broken = j2k;
+  const auto siz = broken.find("\xff\x4f\xff\x51");
+  ASSERT_NE(siz, std::string::npos);
+  for (std::size_t i = siz + 4; i < siz + 40; ++i) broken[i] = '\0';
+  write_bytes(dir + "/broken.j2k.dcm", broken);
+  expect_file_error(read_dicom_series, dir + "/broken.j2k.dcm", "cannot decode");
   const auto junk = dir + "/junk";
   fs::create_directories(junk);
   write_bytes(junk + "/x.dcm", std::string(128, '\0') + "DICM" + std::string(40, '\xff'));
