@@ -13,7 +13,12 @@ void init_openvdb();
 openvdb::math::Transform::Ptr to_transform(const Eigen::Matrix4d& index_to_world);
 // A float grid from a dense volume; voxels equal to the background stay inactive.
 openvdb::FloatGrid::Ptr dense_to_grid(const VdbGrid& g);
-// Writes the grids and metadata to `path` atomically (Blosc, active-mask compression).
+// Writes the grids and metadata to `path` atomically (Blosc, active-mask compression): every
+// write is checked, the temp file is flushed to disk before it replaces `path`, and a failed
+// write (disk full) leaves the old file as it was.
 void write_grids(const std::string& path, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta);
+// The same, straight into `file` (not atomic); errors name `blame`. For tests of failing disks.
+void write_grids_to(const std::string& file, const std::string& blame, const openvdb::GridPtrVec& grids,
+                    const openvdb::MetaMap& meta);
 
 }  // namespace sinew::detail

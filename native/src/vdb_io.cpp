@@ -1,14 +1,18 @@
 // OpenVDB reading and writing. OpenVDB headers dominate compile time, so only this file and
 // voxelize.cpp include them.
 #include "io_detail.h"
+#include "vdb_check.h"
 #include "vdb_detail.h"
 
 #include <sinew/error.h>
 #include <sinew/io.h>
+#include <sinew/memory.h>
 
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Dense.h>
+#include <Eigen/LU>
 
+#include <cmath>
 #include <mutex>
 
 namespace sinew {
@@ -45,17 +49,39 @@ openvdb::FloatGrid::Ptr dense_to_grid(const VdbGrid& g) {
   return grid;
 }
 
+namespace {
+
+// io::File::write streams into its own std::ofstream and never looks at it again: on a full
+// disk it "succeeds" with a truncated file. Archive's own write takes any seekable stream, so
+// the grids go through a CheckedFileBuf, which notices every failed write.
+class CheckedArchive : public openvdb::io::Archive {
+ public:
+  void write_to(std::ostream& os, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta) const {
+    openvdb::io::Archive::write(os, grids, /*seekable=*/true, meta);
+  }
+};
+
+}  // namespace
+
+void write_grids_to(const std::string& file, const std::string& blame, const openvdb::GridPtrVec& grids,
+                    const openvdb::MetaMap& meta) {
+  CheckedFileBuf buf(file, blame);
+  std::ostream os(&buf);
+  try {
+    CheckedArchive archive;
+    archive.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+    archive.write_to(os, grids, meta);
+    os.flush();
+  } catch (const openvdb::Exception& e) {
+    throw FileError(blame, std::string("VDB write failed: ") + e.what());
+  }
+  // A failed write leaves the stream bad and the reason in the buffer; close() reports it.
+  if (!os && !buf.error()) throw FileError(blame, "VDB write failed (the output stream went bad)");
+  buf.close();
+}
+
 void write_grids(const std::string& path, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta) {
-  write_atomically(path, [&](const std::string& tmp) {
-    try {
-      openvdb::io::File file(tmp);
-      file.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
-      file.write(grids, meta);
-      file.close();
-    } catch (const openvdb::Exception& e) {
-      throw FileError(path, std::string("VDB write failed: ") + e.what());
-    }
-  });
+  write_atomically(path, [&](const std::string& tmp) { write_grids_to(tmp, path, grids, meta); });
 }
 
 }  // namespace detail
@@ -73,21 +99,40 @@ void write_vdb(const std::string& path, const std::vector<VdbGrid>& grids,
   detail::write_grids(path, out, meta);
 }
 
-Volume read_vdb(const std::string& path, const std::string& grid_name) {
+namespace {
+
+Volume read_vdb_checked(const std::string& path, const std::string& grid_name) {
   init_openvdb();
   detail::file_size(path);  // clear "file not found" before OpenVDB's own wording
+  // The file's structure first: OpenVDB trusts every length in it (see vdb_check.h).
+  const detail::VdbFileEntries entries = detail::check_vdb_file(path);
+  using openvdb::io::GridDescriptor;
+  auto check_grid = [&](const detail::VdbGridEntry& g) {
+    const std::uint64_t tree = detail::check_vdb_float_grid(path, entries, g);
+    check_allocation(static_cast<std::size_t>(tree),
+                     "the grid '" + GridDescriptor::nameAsString(g.unique_name) + "'", path);
+    return tree;
+  };
   openvdb::GridBase::Ptr base;
+  std::uint64_t tree_bytes = 0;
   try {
     openvdb::io::File file(path);
     file.open(/*delayLoad=*/false);
     if (grid_name.empty()) {
       for (auto it = file.beginName(); it != file.endName(); ++it) {
-        auto g = file.readGrid(it.gridName());
-        if (g->isType<openvdb::FloatGrid>()) { base = g; break; }
+        const detail::VdbGridEntry* g = detail::find_vdb_grid(entries, it.gridName());
+        if (!g || g->type != "Tree_float_5_4_3") continue;  // only float grids are read
+        tree_bytes = check_grid(*g);
+        base = file.readGrid(it.gridName());
+        break;
       }
       if (!base) throw FileError(path, "holds no float grid");
     } else {
-      if (!file.hasGrid(grid_name)) throw FileError(path, "has no grid named '" + grid_name + "'");
+      const detail::VdbGridEntry* g = detail::find_vdb_grid(entries, grid_name);
+      if (!g || !file.hasGrid(grid_name)) throw FileError(path, "has no grid named '" + grid_name + "'");
+      if (g->type != "Tree_float_5_4_3")
+        throw FileError(path, "grid '" + grid_name + "' is not a float grid (it is a " + g->type + ")");
+      tree_bytes = check_grid(*g);
       base = file.readGrid(grid_name);
     }
     file.close();
@@ -104,9 +149,8 @@ Volume read_vdb(const std::string& path, const std::string& grid_name) {
   const auto dim = box.dim();
   vol.dims = {dim.x(), dim.y(), dim.z()};
   check_dims(path, vol.dims);
-  vol.values.assign(vol.voxel_count(), grid->background());
-  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, vol.values.data());
-  openvdb::tools::copyToDense(*grid, dense);
+  // The dense copy while the tree is still held.
+  detail::check_volume_memory(path, vol.dims, static_cast<std::int64_t>(tree_bytes));
   const openvdb::math::Mat4d m = map->getAffineMap()->getMat4();
   Eigen::Matrix4d A;
   for (int r = 0; r < 4; ++r)
@@ -114,11 +158,35 @@ Volume read_vdb(const std::string& path, const std::string& grid_name) {
   // Index (0,0,0) of the volume is the bounding box's min corner.
   const Eigen::Vector4d shift(box.min().x(), box.min().y(), box.min().z(), 1.0);
   A.col(3) = A * shift;
+  const double det = A.block<3, 3>(0, 0).determinant();
+  if (!A.allFinite() || !std::isfinite(det) || std::abs(det) < 1e-12)
+    throw FileError(path, "grid '" + base->getName() + "' has a degenerate or non-finite transform");
+  vol.values.assign(vol.voxel_count(), grid->background());
+  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, vol.values.data());
+  openvdb::tools::copyToDense(*grid, dense);
   vol.index_to_world = A;
   vol.original_type = ValueType::Float32;
   vol.source = path;
   if (auto u = grid->getMetadata<openvdb::StringMetadata>("units")) vol.units = u->value();
   return vol;
+}
+
+}  // namespace
+
+Volume read_vdb(const std::string& path, const std::string& grid_name) {
+  return detail::guard_memory(path, [&] {
+    try {
+      return read_vdb_checked(path, grid_name);
+    } catch (const Error&) {
+      throw;
+    } catch (const std::bad_alloc&) {
+      throw;
+    } catch (const std::length_error&) {
+      throw;
+    } catch (const std::exception& e) {  // std::ios_base::failure, boost's, TBB's
+      throw FileError(path, std::string("not a readable VDB file: ") + e.what());
+    }
+  });
 }
 
 }  // namespace sinew
