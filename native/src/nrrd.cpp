@@ -114,7 +114,8 @@ Header parse_header(const std::string& path) {
     const std::string key = lower(trim(line.substr(0, c)));
     const std::string value = trim(line.substr(c + 2));
     h.fields[key] = value;
-    if ((key == "data file" || key == "datafile") && value.rfind("LIST", 0) == 0) in_list = true;
+    if ((key == "data file" || key == "datafile") && (value == "LIST" || value.rfind("LIST ", 0) == 0))
+      in_list = true;
   }
   return h;
 }
