@@ -32,7 +32,9 @@ namespace {
 constexpr std::uint32_t kFirstVersion = 222;  // OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION
 constexpr std::uint32_t kLastVersion = 224;   // OPENVDB_FILE_VERSION of OpenVDB 10
 constexpr std::uint32_t kZip = 0x1, kActiveMask = 0x2, kBlosc = 0x4;
-constexpr std::int32_t kMaxCoord = 1 << 30;  // root keys beyond this overflow OpenVDB's bbox maths
+// Root keys within +-2^29: the widest bounding box (2^30 + 4096 voxels) still fits the int32
+// maths of OpenVDB's CoordBBox.
+constexpr std::int32_t kMaxCoord = 1 << 29;
 constexpr std::size_t kMaxNameBytes = 1 << 16;
 const char* const kFloatTree = "Tree_float_5_4_3";
 
@@ -280,7 +282,7 @@ void check_key(Bytes& in, const std::array<std::int32_t, 3>& k, const std::strin
     if (c < -kMaxCoord || c > kMaxCoord || (c & 4095) != 0)
       in.corrupt("grid '" + grid + "' has a root entry at (" + std::to_string(k[0]) + ", " +
                  std::to_string(k[1]) + ", " + std::to_string(k[2]) +
-                 "), not a node origin within 2^30 voxels");
+                 "), not a node origin within 2^29 voxels");
 }
 
 // Tree::readTopology then Tree::readBuffers of a Tree_float_5_4_3.
