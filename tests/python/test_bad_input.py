@@ -1,16 +1,18 @@
 """The bad-input catalogue through `python3 -m sinew run`, as a user meets it: a clear error
 naming the problem, a non-zero exit, no traceback, nothing written under the final names
-and the previous outputs intact. Plus the data-loss cases of issue 10 (killed runs, racing
-writers, a failing write)."""
+and the previous outputs intact. Plus the data-loss cases of issue 10 (NaN data, killed
+runs, racing writers)."""
 import json
 import os
 import subprocess
 import sys
 import threading
 
+import numpy as np
 import pytest
 
 import bad_inputs as B
+import sinew
 from conftest import ADDON_DIR
 from sinew import io as sinew_io
 
@@ -44,6 +46,20 @@ def test_bad_input_gets_a_clear_error_and_leaves_the_outputs(tmp_path, name):
     if before is not None:
         assert sorted(os.listdir(out)) == before, "a failed run left files behind"
         assert (out / "report.json").read_text() == OLD_REPORT
+
+
+def test_a_nan_first_voxel_still_gives_the_ct_and_valid_json(tmp_path):
+    hu = np.full((8, 10, 12), -1000.0, np.float32)
+    hu[2:6, 3:7, 3:9] = 60.0
+    hu[0, 0, 0] = np.nan
+    sinew.write_nrrd(str(tmp_path / "ct.nrrd"), sinew.Volume(hu, np.eye(4), "HU"))
+    r = run_cli(B.session(str(tmp_path)))
+    assert r.returncode == 0, r.stderr
+    report = json.loads((tmp_path / "out" / "report.json").read_text(),
+                        parse_constant=lambda c: pytest.fail(f"report.json holds {c}"))
+    assert report["volume"]["value_range"] == [-1000.0, 60.0]
+    ct = sinew.read_vdb(str(tmp_path / "out" / "ct.vdb"), "ct")
+    assert np.count_nonzero(np.asarray(ct.values) == 60.0) == 4 * 4 * 6  # the tissue, not an empty grid
 
 
 def test_a_killed_runs_temp_files_are_cleared_and_a_living_ones_kept(tmp_path):
