@@ -107,8 +107,8 @@ class Mutator:
         c = r.random()
         if c < 0.45:
             return copy.deepcopy(r.choice(INTERESTING))
-        if c < 0.55:
-            return deep(r.choice([2, 10, 100, 2000]))
+        if c < 0.55:  # json.load gives at most ~1000 levels under Python's default limit
+            return deep(r.choice([2, 10, 100, 500]))
         if c < 0.65 and like is not None:  # the same value with its type changed
             if isinstance(like, bool):
                 return int(like) if r.random() < 0.5 else str(like).lower()
@@ -182,6 +182,9 @@ class Mutator:
     def mutate_bytes(self, data):
         r = self.rng
         c = r.random()
+        if c < 0.05:  # nesting deeper than json.load's recursion allows
+            n = r.choice([1000, 5000, 100000])
+            return b"[" * n + data + b"]" * n
         if c < 0.3:
             return data[: r.randrange(len(data) + 1)]
         if c < 0.5:
@@ -268,7 +271,13 @@ def load_seeds():
 def reproduce(path):
     data = open(path, "rb").read()
     kind = "object" if path.endswith(".object.json") else "file"
-    payload = json.loads(data) if kind == "object" else data
+    if kind == "object":
+        limit = sys.getrecursionlimit()
+        sys.setrecursionlimit(10000)  # the object was made in Python, not by json.load
+        payload = json.loads(data)
+        sys.setrecursionlimit(limit)
+    else:
+        payload = data
     with tempfile.TemporaryDirectory() as tmp:
         exc = run_one(kind, payload, tmp)
     if exc is None:
@@ -287,7 +296,6 @@ def main():
                                                        "fuzz-findings", "session"))
     ap.add_argument("--reproduce", metavar="FILE")
     args = ap.parse_args()
-    sys.setrecursionlimit(10000)
     signal.signal(signal.SIGALRM, on_alarm)
     if args.reproduce:
         return reproduce(args.reproduce)
@@ -305,8 +313,11 @@ def main():
             if rng.random() < 0.5:
                 kind, payload = "object", session
             else:
-                data = json.dumps(session, allow_nan=True, ensure_ascii=rng.random() < 0.5).encode(
-                    "utf-8", "surrogatepass")
+                try:
+                    data = json.dumps(session, allow_nan=True, ensure_ascii=rng.random() < 0.5).encode(
+                        "utf-8", "surrogatepass")
+                except RecursionError:  # mutations nested it deeper than json.dumps goes
+                    continue
                 kind, payload = "file", (mut.mutate_bytes(data) if rng.random() < 0.4 else data)
             exc = run_one(kind, payload, tmp, args.timeout)
             execs += 1
