@@ -13,7 +13,7 @@ def resolve_spec(spec, field="transfer_function"):
         raise SpecError(field, "must be a preset name or an object")
     if "preset" in spec:
         name = spec["preset"]
-        if name not in PRESETS:
+        if not isinstance(name, str) or name not in PRESETS:
             raise SpecError(f"{field}.preset", f"unknown preset {name!r} (known: {', '.join(sorted(PRESETS))})")
         base = PRESETS[name]
         return {"window": list(base["window"]), "interpolation": base["interpolation"],

@@ -185,6 +185,7 @@ CASES = {
     "session: fiber count 'many'": (session_case({"muscles": [muscle(fiber_count="many")]}), r"muscles\[0\]\.fiber_count: must be a whole number"),
     "session: muscle without plane": (session_case({"muscles": [{"strokes": []}]}), r"muscles\[0\]\.plane: must be an object"),
     "session: render size zero": (session_case({"output": {"dir": "out", "render": {"size": [0, 10]}}}), r"output\.render\.size\[0\]"),
+    "session: preset as a list": (session_case({"transfer_function": {"preset": ["ct_bone"]}}), r"transfer_function\.preset: unknown preset \['ct_bone'\]"),
     "session: version true": (session_case({"sinew_session": True}), r"sinew_session: must be 1"),
     "session: not an object": (session_case(text=b"[1, 2, 3]"), r"session: must be an object"),
     "session: not JSON": (session_case(text=b"{not json"), r"s\.json: not valid JSON"),
