@@ -69,6 +69,31 @@ std::vector<double> decimals(const std::string& file, const gdcm::DataSet& ds, s
   return v;
 }
 
+// The image pixel module's single unsigned 16-bit attributes that GDCM reads into an Attribute
+// (here and when decoding): GDCM asserts, and so aborts the process, on one whose VR is not US
+// or whose value is no two bytes, so each present one is checked first.
+struct UnsignedShortTag {
+  std::uint16_t element;
+  const char* name;
+};
+constexpr UnsignedShortTag kPixelModuleShorts[] = {
+    {0x0002, "SamplesPerPixel"}, {0x0006, "PlanarConfiguration"}, {0x0010, "Rows"},
+    {0x0011, "Columns"},         {0x0100, "BitsAllocated"},       {0x0101, "BitsStored"},
+    {0x0102, "HighBit"},         {0x0103, "PixelRepresentation"}};
+
+void check_pixel_module_shorts(const std::string& file, const gdcm::DataSet& ds) {
+  const gdcm::VR us(gdcm::VR::US);
+  for (const auto& [element, name] : kPixelModuleShorts) {
+    const gdcm::Tag tag(0x0028, element);
+    if (!ds.FindDataElement(tag)) continue;
+    const gdcm::DataElement& de = ds.GetDataElement(tag);
+    if (de.IsEmpty()) continue;
+    const gdcm::ByteValue* bv = de.GetByteValue();
+    if (!(de.GetVR() == gdcm::VR::INVALID || us.Compatible(de.GetVR())) || !bv || bv->GetLength() != 2)
+      throw FileError(file, std::string("corrupt DICOM file: ") + name + " is not one unsigned 16-bit value");
+  }
+}
+
 // The header of one file, without its pixel data; nullopt for files that are no DICOM image.
 std::optional<Slice> read_slice_header(const std::string& file) {
   const DicomCheck check = check_dicom_structure(file);
@@ -83,6 +108,7 @@ std::optional<Slice> read_slice_header(const std::string& file) {
   const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
   if (!ds.FindDataElement(gdcm::Tag(0x0028, 0x0010)) || !ds.FindDataElement(gdcm::Tag(0x0028, 0x0011)))
     return std::nullopt;  // DICOMDIR, structured reports and other non-images
+  check_pixel_module_shorts(file, ds);
   Slice s;
   s.file = file;
   gdcm::Attribute<0x0028, 0x0010> rows;

@@ -8,6 +8,7 @@
 
 #include <sinew/error.h>
 #include <sinew/harmonic.h>
+#include <sinew/memory.h>
 
 #include <Eigen/Cholesky>
 #include <tbb/blocked_range.h>
@@ -352,6 +353,11 @@ HarmonicResult harmonic_classify(const Eigen::MatrixXd& XL, const std::vector<in
 
   const int nu = merge_identical_points(XL, XU, ws), n = l + nu;
   res.dense = n <= p.dense_max;
+  // Before the graph is built: the complete graph's neighbour lists, weights and dense
+  // factorisation take about 28 B per pair of samples, the kNN graph about 40 B per neighbour.
+  const double graph_bytes = res.dense ? 28.0 * n * n : 40.0 * n * (std::min(p.knn, n - 1) + 1);
+  check_allocation(graph_bytes < 1e19 ? std::size_t(graph_bytes) : SIZE_MAX,
+                   "the harmonic classifier's graph of " + std::to_string(n) + " samples");
   if (res.dense) complete_graph(n, ws);
   else knn_graph(n, d, std::min(p.knn, n - 1), ws);
   edge_weights(n, d, p.sigma, ws);

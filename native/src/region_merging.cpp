@@ -1,4 +1,5 @@
 #include <sinew/error.h>
+#include <sinew/memory.h>
 #include <sinew/region_merging.h>
 
 #include <tbb/blocked_range.h>
@@ -21,6 +22,7 @@ RegionMerging::RegionMerging(const Volume& v, float lo, float hi)
   // Edges are numbered voxel * 3 + axis in 32 bits.
   if (n_ * 3 >= (std::size_t(1) << 32))
     throw Error("region merging: volumes above 1.4 billion voxels are not supported");
+  check_allocation(2 * n_, "region merging's scalar and gradient levels of " + std::to_string(n_) + " voxels");
   bool any_nan = false;
   float vmin = std::numeric_limits<float>::infinity(), vmax = -vmin;
   for (float x : v.values) {
@@ -193,6 +195,9 @@ RegionMergingResult RegionMerging::run_from_labels(VoxelVector<std::uint8_t> see
     throw Error("region merging: " + std::to_string(seed_labels.size()) + " seed labels for " + std::to_string(n_) +
                 " voxels");
   RegionMergingResult res;
+  const std::size_t cap = std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, std::size_t(3 * dims_[0] * dims_[1]));
+  // Before any of it is allocated: union-find (4 B), means (4 B) and the edge buffer (4 B each).
+  check_allocation(8 * n_ + 4 * cap, "region merging of " + std::to_string(n_) + " voxels");
   res.labels = std::move(seed_labels);
   // Union-find: a root holds -size, others their parent. Means in 1/256 level fixed point.
   // Filled in parallel: the first touch of this memory is a large part of the cost.
@@ -207,7 +212,6 @@ RegionMergingResult RegionMerging::run_from_labels(VoxelVector<std::uint8_t> see
     }
   });
   // The buffer holds at least one slice's edges (the unit of the parallel bucket sort).
-  const std::size_t cap = std::max<std::size_t>(p.edge_buffer ? p.edge_buffer : n_, std::size_t(3 * dims_[0] * dims_[1]));
   VoxelVector<std::uint32_t> buffer(cap);  // uninitialised: written before read
   res.bytes = n_ * 2 + nan_.size() / 8 + slice_counts_.size() * sizeof(std::size_t) + parent.size() * 4 + mean.size() * 2 + res.labels.size() + cap * 4;
 

@@ -12,7 +12,6 @@
 #include <functional>
 #include <sstream>
 
-#include <sys/resource.h>
 
 using namespace sinew;
 using namespace sinew::test;
@@ -75,8 +74,7 @@ std::string pixels() { return el(0x7fe0, 0x0010, "OW", std::string("\1\0\2\0\3\0
 using Make = std::function<std::pair<std::string, std::string>(std::size_t)>;
 [[noreturn]] void read_all_in_child(std::size_t count, const Make& make, const std::string& dir,
                                     bool may_read) {
-  rlimit rl{std::size_t(2) << 30, std::size_t(2) << 30};
-  setrlimit(RLIMIT_AS, &rl);
+  limit_address_space(std::size_t(2) << 30);
   int failures = 0;
   for (std::size_t i = 0; i < count; ++i) {
     const auto [name, bytes] = make(i);
@@ -247,4 +245,30 @@ TEST(HostileDicom, CutAndCorruptedRealFilesEndInFileErrors) {
         },
         dir, /*may_read=*/true);  // a length cut inside a value can still leave a readable file
   }
+}
+
+// The fuzzer's finding: an image pixel attribute of the wrong VR or length made GDCM's
+// Attribute assert (a series folder reads each file's header the same way).
+TEST(HostileDicom, PixelAttributesOfTheWrongKindEndInFileErrors) {
+  const auto dir = scratch_dir();
+  const std::string sound = image_elements();
+  std::vector<std::pair<std::string, std::string>> inputs;
+  for (const auto [e, value] : std::vector<std::pair<unsigned, unsigned>>{
+           {0x0002, 1}, {0x0010, 2}, {0x0011, 2}, {0x0100, 16}, {0x0101, 16}, {0x0103, 1}}) {
+    const std::string good = el(0x0028, e, "US", le16(value));
+    const std::size_t at = sound.find(good);
+    ASSERT_NE(at, std::string::npos) << std::hex << e;
+    for (const auto& [what, bad] : std::vector<std::pair<std::string, std::string>>{
+             {"DS", el(0x0028, e, "DS", "16")},
+             {"FD", el(0x0028, e, "FD", std::string(8, '\0'))},
+             {"SQ", el(0x0028, e, "SQ", item(""))},
+             {"UT", el(0x0028, e, "UT", "sixteen ")},
+             {"four bytes", el(0x0028, e, "US", le32(16))},
+             {"six bytes", el(0x0028, e, "US", le16(16) + le32(16))}}) {
+      std::string b = sound;
+      b.replace(at, good.size(), bad);
+      inputs.push_back({"(0028," + std::to_string(e) + ") as " + what, part10(b + pixels())});
+    }
+  }
+  expect_all_refused(inputs, dir);
 }

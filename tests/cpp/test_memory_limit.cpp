@@ -4,13 +4,15 @@
 #include "test_util.h"
 
 #include <sinew/error.h>
+#include <sinew/harmonic.h>
 #include <sinew/io.h>
 #include <sinew/memory.h>
+#include <sinew/region_merging.h>
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 
-#include <sys/resource.h>
 #include <unistd.h>
 
 using namespace sinew;
@@ -29,8 +31,7 @@ struct LimitGuard {
 // Reads `path` with 1 GiB of address space and a memory limit far above it, then prints what
 // happened and exits.
 [[noreturn]] void read_with_little_memory(const std::string& path) {
-  rlimit rl{std::size_t(1) << 30, std::size_t(1) << 30};
-  setrlimit(RLIMIT_AS, &rl);
+  limit_address_space(std::size_t(1) << 30);
   set_memory_limit(std::size_t(64) << 30);  // the check passes; the allocation cannot
   try {
     read_nrrd(path);
@@ -156,9 +157,48 @@ TEST(MemoryLimit, ReadersRefuseVolumesAboveTheLimit) {
                     "not enough memory to read");
 }
 
+// The stages that allocate in proportion to their input ask first as well: region merging
+// (about 14 B per voxel) and the harmonic classifier's graph (quadratic when dense).
+TEST(MemoryLimit, StagesRefuseWorkAboveTheLimit) {
+  LimitGuard guard;
+  Volume v({64, 64, 64}, 0.0f);
+  for (std::size_t i = 0; i < v.values.size(); ++i) v.values[i] = float(i % 7);
+  const std::vector<Seed> seeds{{0, 1}, {std::int64_t(v.values.size()) - 1, 2}};
+  EXPECT_NO_THROW(RegionMerging(v).run(seeds));  // 262,144 voxels: 3 MiB for the run
+  set_memory_limit(2 << 20);
+  const RegionMerging rm(v);  // the levels (0.5 MiB) still fit
+  const auto refused = [](const std::function<void()>& f, const std::string& words) {
+    try {
+      f();
+      ADD_FAILURE() << "not refused: " << words;
+    } catch (const FileError& e) {
+      ADD_FAILURE() << "a stage's refusal names no file: " << e.what();
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  };
+  refused([&] { rm.run(seeds); }, "not enough memory for region merging of 262144 voxels");
+  set_memory_limit(256 << 10);
+  refused([&] { RegionMerging{v}; }, "not enough memory for region merging's scalar and gradient levels");
+
+  // 900 samples: the complete graph needs 22.7 MB, the kNN graph 0.4 MB.
+  set_memory_limit(0);
+  Eigen::MatrixXd labeled(2, 3), unlabeled = Eigen::MatrixXd::Random(898, 3).cwiseAbs();
+  labeled << 0, 0, 0, 1, 1, 1;
+  HarmonicParams dense;
+  EXPECT_TRUE(harmonic_classify(labeled, {1, 2}, unlabeled, dense).dense);
+  set_memory_limit(8 << 20);
+  refused([&] { harmonic_classify(labeled, {1, 2}, unlabeled, dense); },
+          "not enough memory for the harmonic classifier's graph of 900 samples");
+  HarmonicParams sparse;
+  sparse.dense_max = 100;
+  EXPECT_FALSE(harmonic_classify(labeled, {1, 2}, unlabeled, sparse).dense);
+}
+
 // A process whose address space is limited (RLIMIT_AS, as a batch system sets it) and whose
 // limit is set above what it has: the allocation fails, and the reader says so.
 TEST(MemoryLimit, RunningOutOfMemoryIsAFileError) {
+  if (kAddressSanitizer) GTEST_SKIP() << "AddressSanitizer cannot run under an address-space limit";
   const auto dir = scratch_dir();
   const std::string path = dir + "/big.nrrd";
   {

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <string>
 
+#include <sys/resource.h>
+
 namespace sinew::test {
 
 inline std::string scratch_dir() {
@@ -19,6 +21,28 @@ inline std::string scratch_dir() {
 
 inline void write_bytes(const std::string& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
+}
+
+// AddressSanitizer reserves terabytes of address space for its shadow memory, so under it no
+// address-space limit (RLIMIT_AS) leaves a process room to run.
+#if defined(__SANITIZE_ADDRESS__)
+inline constexpr bool kAddressSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+inline constexpr bool kAddressSanitizer = true;
+#else
+inline constexpr bool kAddressSanitizer = false;
+#endif
+#else
+inline constexpr bool kAddressSanitizer = false;
+#endif
+
+// Limits this process's address space as a batch system does; not under AddressSanitizer,
+// whose own allocator reports what would exceed it.
+inline void limit_address_space(std::size_t bytes) {
+  if (kAddressSanitizer) return;
+  const rlimit rl{bytes, bytes};
+  setrlimit(RLIMIT_AS, &rl);
 }
 
 inline std::string shared_data(const std::string& rel) { return std::string(SINEW_SHARED_DATA) + "/" + rel; }

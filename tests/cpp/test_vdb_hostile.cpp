@@ -18,7 +18,6 @@
 #include <functional>
 #include <sstream>
 
-#include <sys/resource.h>
 
 using namespace sinew;
 using namespace sinew::test;
@@ -50,8 +49,7 @@ using Make = std::function<std::string(std::size_t)>;
 // in a FileError (or read, where `may_read`), within 2 s.
 [[noreturn]] void read_all_in_child(std::size_t count, const Make& make, const std::string& dir,
                                     bool may_read) {
-  rlimit rl{std::size_t(2) << 30, std::size_t(2) << 30};
-  setrlimit(RLIMIT_AS, &rl);
+  limit_address_space(std::size_t(2) << 30);
   int failures = 0;
   for (std::size_t i = 0; i < count; ++i) {
     const std::string path = dir + "/x.vdb";

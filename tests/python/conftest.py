@@ -16,6 +16,17 @@ SHARED_DATA = os.path.join(os.path.dirname(ROOT), "shared", "data")
 DEMO_CT = os.path.join(ROOT, "data", "demo", "vhf_leg_right_1mm.nhdr")
 
 
+def _limit_address_space():
+    import resource
+    resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+
+
+# The preexec_fn of a child run as the independent reproducers run it: 4 GiB of address space.
+# None under ./run sanitize (SINEW_SANITIZED), whose ASan children reserve terabytes of shadow
+# that no such limit allows.
+REPRODUCER_LIMITS = None if os.environ.get("SINEW_SANITIZED") else _limit_address_space
+
+
 @pytest.fixture
 def shared_data():
     return SHARED_DATA

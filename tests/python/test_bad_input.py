@@ -13,19 +13,17 @@ import pytest
 
 import bad_inputs as B
 import sinew
-from conftest import ADDON_DIR
+from conftest import ADDON_DIR, REPRODUCER_LIMITS
 from sinew import io as sinew_io
 
 OLD_REPORT = '{"from": "the previous run"}\n'
 
 
-def run_cli(session_path, limit_memory=True):
+def run_cli(session_path):
     env = dict(os.environ, PYTHONPATH=ADDON_DIR)
     # As the independent reproducers run: 4 GiB of address space, 30 s.
-    pre = (lambda: __import__("resource").setrlimit(__import__("resource").RLIMIT_AS, (4 << 30, 4 << 30))) \
-        if limit_memory else None
     return subprocess.run([sys.executable, "-m", "sinew", "run", session_path], env=env, capture_output=True,
-                          timeout=30, preexec_fn=pre)
+                          timeout=30, preexec_fn=REPRODUCER_LIMITS)
 
 
 @pytest.mark.parametrize("name", sorted(B.CASES))
