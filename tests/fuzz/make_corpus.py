@@ -398,6 +398,12 @@ def main():
     raw_seeds(args.out, leg, head)
     vdb_seeds(args.out, leg, head, args.seed_tool)
     dicom_seeds(args.out, shared)
+    # The kept reproducers of earlier findings seed their target too, so every run replays them.
+    findings = os.path.join(os.path.dirname(os.path.abspath(__file__)), "findings")
+    for t in sorted(os.listdir(findings)):
+        if os.path.isdir(os.path.join(args.out, t)):
+            for f in sorted(os.listdir(os.path.join(findings, t))):
+                put(args.out, t, "finding-" + f, open(os.path.join(findings, t, f), "rb").read())
     for t in sorted(os.listdir(args.out)):
         files = os.listdir(os.path.join(args.out, t))
         size = sum(os.path.getsize(os.path.join(args.out, t, f)) for f in files)
