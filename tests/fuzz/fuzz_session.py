@@ -15,7 +15,6 @@ under --findings (default BUILD/fuzz-findings/session) with its traceback, and t
     python3 tests/fuzz/fuzz_session.py --reproduce FILE   # one saved input, traceback shown
 """
 import argparse
-import copy
 import glob
 import hashlib
 import json
@@ -63,6 +62,26 @@ def deep(n):
     return v
 
 
+def clone(obj):
+    """A copy of a JSON tree without recursion: mutations nest lists hundreds deep, deeper than
+    copy.deepcopy's recursion goes."""
+    if not isinstance(obj, (dict, list)):
+        return obj
+    top = type(obj)()
+    stack = [(obj, top)]
+    while stack:
+        src, dst = stack.pop()
+        for k, v in (src.items() if isinstance(src, dict) else enumerate(src)):
+            c = type(v)() if isinstance(v, (dict, list)) else v
+            if c is not v:
+                stack.append((v, c))
+            if isinstance(dst, dict):
+                dst[k] = c
+            else:
+                dst.append(c)
+    return top
+
+
 def pick(rng, obj):
     """A random (path, value) of a JSON tree by a random walk from the root, which stops at
     each level with probability 0.3 (cheap on big sessions and deep nestings)."""
@@ -106,7 +125,7 @@ class Mutator:
         r = self.rng
         c = r.random()
         if c < 0.45:
-            return copy.deepcopy(r.choice(INTERESTING))
+            return clone(r.choice(INTERESTING))
         if c < 0.55:  # json.load gives at most ~1000 levels under Python's default limit
             return deep(r.choice([2, 10, 100, 500]))
         if c < 0.65 and like is not None:  # the same value with its type changed
@@ -125,7 +144,7 @@ class Mutator:
                 return r.choice([list(like.values()), list(like.keys()), [like], json.dumps(like)])
         if c < 0.8:  # a part of a seed, spliced in
             seed = r.choice(self.seeds)
-            return copy.deepcopy(pick(r, seed)[1])
+            return clone(pick(r, seed)[1])
         return r.choice([r.randint(-10, 10), r.uniform(-1e6, 1e6), r.getrandbits(r.choice([8, 32, 64, 128])),
                          "".join(chr(r.randint(1, 0x2FF)) for _ in range(r.randint(0, 12)))])
 
@@ -168,7 +187,7 @@ class Mutator:
                 if op < 0.3 or not node:
                     node.append(self.value(node[0] if node else None))
                 elif op < 0.5:
-                    node.insert(r.randrange(len(node) + 1), copy.deepcopy(r.choice(node)))
+                    node.insert(r.randrange(len(node) + 1), clone(r.choice(node)))
                 elif op < 0.7:
                     del node[r.randrange(len(node))]
                 elif op < 0.8:
@@ -255,7 +274,7 @@ def load_seeds():
     for path in sorted(glob.glob(os.path.join(ROOT, "data", "demo", "*session*.json"))):
         with open(path) as f:
             seeds.append(json.load(f))
-    seeds += copy.deepcopy(EXTRA_SEEDS)
+    seeds += clone(EXTRA_SEEDS)
     kept = []
     for s in seeds:
         try:  # a seed the parser refuses tests less: said, and left out
@@ -309,7 +328,7 @@ def main():
     shm = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
     with tempfile.TemporaryDirectory(dir=shm) as tmp:
         while time.monotonic() - start < args.seconds:
-            session = mut.mutate(copy.deepcopy(rng.choice(seeds)))
+            session = mut.mutate(clone(rng.choice(seeds)))
             if rng.random() < 0.5:
                 kind, payload = "object", session
             else:
