@@ -38,6 +38,7 @@ from ._native import (  # noqa: E402,F401  (re-exported API)
     harmonic_classify,
     index_rays_to_world,
     muscle_from_strokes,
+    muscle_surface,
     read_dicom_series,
     read_metaimage,
     read_nifti,

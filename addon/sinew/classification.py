@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from . import io
 from ._native import Classification, Volume, camera_rays, index_rays_to_world, sample_ray, write_vdb
 from .errors import SinewError
 from .fields import vec3 as _vec3
@@ -159,20 +160,22 @@ def label_volume(labels, like):
     return Volume(labels.astype(np.float32), np.asarray(like.index_to_world), "")
 
 
-def write_labels(path, labels_volume, regions, source=""):
-    """labels.vdb: grid `label` (region ids, background 0) plus region names as metadata."""
+def write_labels(path, labels_volume, regions, source="", units=io.DEFAULT_UNITS):
+    """labels.vdb: the Int32 grid `label` (region ids, background 0) plus region names as
+    metadata; source: the CT as the file names it (io.source_name); units "mm" or "m"."""
     meta = {"generator": "sinew classification",
             "regions": json.dumps([{"id": int(r["id"]), "name": r.get("name", "")} for r in regions]),
-            "source": source}
-    write_vdb(path, [("label", labels_volume, 0.0, False)], meta)
+            "source": source, "units": units}
+    write_vdb(path, [(io.LABEL_GRID, labels_volume, 0.0, "label")], meta, io.world_scale(units))
 
 
-def classify_session(session, volume, transfer_function, out_dir=None, resolve_tf=None):
+def classify_session(session, volume, transfer_function, out_dir=None, resolve_tf=None, folder=None):
     """The session runner's classification stage.
 
     Returns (label Volume in the CT's index space and transform, report dict). With
     `out_dir`, also writes `labels.vdb` there (the report is the caller's to merge into
-    report.json).
+    report.json); `folder` is where it will stand (default out_dir), which its source path is
+    relative to.
     """
     labels, report = classify(volume, transfer_function, session.get("regions", []),
                               session.get("marks", []), session.get("classification"), resolve_tf)
@@ -180,6 +183,7 @@ def classify_session(session, volume, transfer_function, out_dir=None, resolve_t
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
         path = os.path.join(out_dir, "labels.vdb")
-        write_labels(path, vol, session.get("regions", []), getattr(volume, "source", ""))
+        write_labels(path, vol, session.get("regions", []), io.source_name(volume.source, folder or out_dir),
+                     session.get("output", {}).get("units", io.DEFAULT_UNITS))
         report["labels_path"] = path
     return vol, report

@@ -89,18 +89,42 @@ def placed_like(volume, like, path=""):
     return _native.Volume(full, like.index_to_world, volume.units)
 
 
-def _metadata(volume, **extra):
+# World coordinates per CT millimetre of each output.units choice: the CT's millimetres, or
+# the metres of Houdini and Blender scenes.
+WORLD_SCALE = {"mm": 1.0, "m": 1e-3}
+DEFAULT_UNITS = "mm"
+
+
+def world_scale(units):
+    if units not in WORLD_SCALE:
+        raise SpecError("output.units", f"must be one of {sorted(WORLD_SCALE)}, got {units!r}")
+    return WORLD_SCALE[units]
+
+
+def source_name(source, folder):
+    """The input as an output written into `folder` names it: a path relative to that folder
+    (a file name when beside it), never an absolute path of the machine that wrote it."""
+    return os.path.relpath(source, folder) if source else ""
+
+
+def _metadata(volume, folder, units, **extra):
     from . import __version__
 
-    return {"generator": f"sinew {__version__}", "source": volume.source, "units": volume.units,
+    meta = {"generator": f"sinew {__version__}", "source": source_name(volume.source, folder), "units": units,
             **{k: str(v) for k, v in extra.items()}}
+    if volume.units:
+        meta["value_units"] = volume.units
+    return meta
 
 
-def write_ct_vdb(volume, path):
-    """The CT as grid 'ct' in its own values (HU) with its affine, for any VDB reader;
-    air (the minimum value) is the inactive background."""
+def write_ct_vdb(volume, path, units=DEFAULT_UNITS, folder=None):
+    """The CT as grid 'ct' in its own values (HU) with its affine, for any VDB reader; air (the
+    minimum value) is the inactive background. units: "mm" or "m" (the transform scaled);
+    folder: where the file will stand, which its `source` is relative to (default: path's)."""
     background = volume.value_range[0]
-    _native.write_vdb(path, [(CT_GRID, volume, background, False)], _metadata(volume))
+    folder = folder or os.path.dirname(os.path.abspath(path))
+    _native.write_vdb(path, [(CT_GRID, volume, background, "scalar")], _metadata(volume, folder, units),
+                      world_scale(units))
 
 
 def write_blender_ct_vdb(volume, path):
@@ -109,8 +133,9 @@ def write_blender_ct_vdb(volume, path):
     (and kept as metadata) for the material to add back."""
     offset = float(volume.value_range[0])
     shifted = _native.Volume(volume.values - offset, volume.index_to_world, volume.units)
-    _native.write_vdb(path, [(CT_GRID, shifted, 0.0, False)],
-                      _metadata(volume, sinew_value_offset=offset))
+    _native.write_vdb(path, [(CT_GRID, shifted, 0.0, "scalar")],
+                      _metadata(volume, os.path.dirname(os.path.abspath(path)), DEFAULT_UNITS,
+                                sinew_value_offset=offset))
     return offset
 
 
@@ -121,16 +146,16 @@ def region_grid(region_id):
 def write_region_masks_vdb(path, labels, region_ids, metadata):
     """One 0/1 grid per region (`region_<id>`) of a label volume, for renderers: a single
     id grid would be interpolated into the ids between two regions at every boundary.
-    The ids themselves follow as grid `label` (last, unclassified inactive), for the muscle
-    modeling that reads the classification back (``cached_volume(path, LABEL_GRID)``)."""
+    The ids themselves follow as the Int32 grid `label` (last, unclassified inactive), for the
+    muscle modeling that reads the classification back (``cached_volume(path, LABEL_GRID)``)."""
     ids = np.rint(labels.values).astype(np.int32)
     present = set(np.unique(ids).tolist())
     # A region without voxels gets no grid (its Attribute node reads 0, which is right).
     masks = [(region_grid(i), _native.Volume((ids == i).astype(np.float32), labels.index_to_world, ""),
-              0.0, True) for i in region_ids if i in present]
+              0.0, "fog") for i in region_ids if i in present]
     if not masks:
         raise SinewError("the classification labeled no voxel")
-    _native.write_vdb(path, masks + [(LABEL_GRID, labels, 0.0, False)], metadata)
+    _native.write_vdb(path, masks + [(LABEL_GRID, labels, 0.0, "label")], metadata)
 
 
 @contextlib.contextmanager

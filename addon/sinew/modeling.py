@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from . import _native
+from . import _native, io
 from .errors import SinewError
 from .fields import points as _points
 from .fields import vec3 as _vec3
@@ -231,12 +231,12 @@ def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volum
     vol = _volume_settings({} if muscle_volume is None else muscle_volume)
     fibers, item = _model_entry({**entry, "on_collision": "error"}, 0, ct_volume, label_volume, regions)
     mv, dims, A = _voxelize([fibers], ct_volume, vol)
-    _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0],
-                             {"source_ct": ct_volume.source})
+    _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0], {},
+                             io.source_name(ct_volume.source, os.path.dirname(os.path.abspath(vdb_path))))
     return {"muscle": item, "muscle_volume": _volume_report(mv, dims, A), "fibers": fibers}
 
 
-def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
+def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, folder=None):
     """Runs the session's ``muscles`` stage and returns its part of report.json.
 
     session["muscles"] is a list of objects:
@@ -260,8 +260,10 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
       sinew.parameters.MUSCLE_VOLUME, from the native VoxelizeSettings).
 
     Writes ``<out_dir>/muscles.vdb`` (grids muscle, tendon, fiber_direction, ct, density and
-    label when label_volume is given) and ``<out_dir>/fibers.json`` (write_fibers_json).
-    Relative out_dir is taken relative to base_dir. Raises SinewError on a bad session.
+    label when label_volume is given; in session["output"]["units"]) and
+    ``<out_dir>/fibers.json`` (write_fibers_json). Relative out_dir is taken relative to base_dir; `folder`
+    is where the files will stand (default out_dir), which the VDB's source path is relative
+    to. Raises SinewError on a bad session.
     """
     t_start = time.perf_counter()
     entries = session.get("muscles", [])
@@ -295,11 +297,14 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir):
     report["timings_s"]["voxelize"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    output = session.get("output", {})
+    units = output.get("units", io.DEFAULT_UNITS)
     vdb_path = os.path.join(out_dir, "muscles.vdb")
     window = vol.get("density_window", [0.0, 1500.0])
     _native.write_muscle_vdb(vdb_path, mv, ct_volume, label_volume, {i: n for n, i in regions.items()},
                              [b.name for b in bundles], [float(window[0]), float(window[1])],
-                             {"session_stage": "muscles"})
+                             {"session_stage": "muscles", "units": units},
+                             io.source_name(ct_volume.source, folder or out_dir), io.world_scale(units))
     fibers_path = os.path.join(out_dir, "fibers.json")
     write_fibers_json(fibers_path, bundles)
     report["timings_s"]["write"] = time.perf_counter() - t0

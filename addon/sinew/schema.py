@@ -8,6 +8,7 @@ by the stages themselves; this module checks what the file alone can tell.
 """
 
 from .errors import SessionError, SpecError
+from .io import WORLD_SCALE
 from .fields import boolean, integer, mapping, number, points, sequence, string, vec3
 from .transfer import resolve_spec
 
@@ -271,9 +272,11 @@ def _check_muscle(entry, field):
 
 
 def _check_output(output):
-    mapping(output, "output", {"dir", "render"})
+    mapping(output, "output", {"dir", "render", "units"})
     if "dir" in output and (not isinstance(output["dir"], str) or not output["dir"]):
         raise SpecError("output.dir", "must be a folder path")
+    if "units" in output:
+        string(output["units"], "output.units", tuple(WORLD_SCALE))
     render = mapping(output.get("render", {}), "output.render", {"size", "samples", "camera"})
     for k, s in enumerate(sequence(render.get("size", [800, 800]), "output.render.size", 2)):
         integer(s, f"output.render.size[{k}]", 1, 16384)

@@ -80,7 +80,7 @@ def _run_stages(session, base_dir, out, stage, log):
 
     t = time.perf_counter()
     ct_path = os.path.join(stage, "ct.vdb")
-    io.write_ct_vdb(volume, ct_path)
+    io.write_ct_vdb(volume, ct_path, session.get("output", {}).get("units", io.DEFAULT_UNITS), out)
     report["timings_s"]["write_ct_vdb"] = time.perf_counter() - t
     report["outputs"]["ct"] = final(ct_path)
     log(f"sinew: wrote {final(ct_path)}")
@@ -88,7 +88,7 @@ def _run_stages(session, base_dir, out, stage, log):
     labels = None
     if session.get("marks"):
         labels, creport = classify_session(session, volume, transfer_function(tf_spec), out_dir=stage,
-                                           resolve_tf=transfer_function)
+                                           resolve_tf=transfer_function, folder=out)
         creport["labels_path"] = final(creport["labels_path"])
         report["classification"] = creport
         report["timings_s"]["classification"] = creport["timings_s"]["total"]
@@ -97,7 +97,7 @@ def _run_stages(session, base_dir, out, stage, log):
         log(f"sinew: classified in {creport['timings_s']['total']:.2f} s: {counts} voxels")
 
     if session.get("muscles"):
-        mreport = model_session_muscles(session, volume, labels, base_dir, stage)
+        mreport = model_session_muscles(session, volume, labels, base_dir, stage, folder=out)
         mreport["files"] = {k: final(v) for k, v in mreport["files"].items()}
         report["muscles"] = mreport
         report["timings_s"]["muscles"] = sum(mreport["timings_s"].values())

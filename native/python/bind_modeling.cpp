@@ -7,6 +7,7 @@
 #include <sinew/error.h>
 #include <sinew/muscle.h>
 #include <sinew/penetration.h>
+#include <sinew/surface.h>
 #include <sinew/voxelize.h>
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
@@ -306,16 +307,37 @@ void bind_modeling(py::module_& m) {
   m.def("write_muscle_vdb",
         [](const std::string& path, const MuscleVolume& mv, std::shared_ptr<Volume> ct, std::shared_ptr<Volume> labels,
            const std::map<int, std::string>& regions, const std::vector<std::string>& muscles,
-           std::array<float, 2> window, const std::map<std::string, std::string>& meta) {
-          MuscleVdbExtras ex{ct.get(), labels.get(), window, regions, muscles};
+           std::array<float, 2> window, const std::map<std::string, std::string>& meta, const std::string& source,
+           double world_scale) {
+          MuscleVdbExtras ex{ct.get(), labels.get(), window, regions, muscles, source, world_scale};
           py::gil_scoped_release release;
           write_muscle_vdb(path, mv, ex, meta);
         },
         py::arg("path"), py::arg("muscles"), py::arg("ct") = nullptr, py::arg("labels") = nullptr,
         py::arg("region_names") = std::map<int, std::string>{}, py::arg("muscle_names") = std::vector<std::string>{},
         py::arg("density_window") = std::array<float, 2>{0.0f, 1500.0f},
-        py::arg("metadata") = std::map<std::string, std::string>{},
-        "Write muscle, tendon, fiber_direction (+ label, ct, density) atomically.");
+        py::arg("metadata") = std::map<std::string, std::string>{}, py::arg("source") = "",
+        py::arg("world_scale") = 1.0,
+        "Write muscle, tendon, fiber_direction (+ label, ct, density) atomically; source: the CT as "
+        "a reader of the file finds it; world_scale multiplies the transforms (0.001: mm to metres).");
+  m.def("muscle_surface",
+        [](const MuscleVolume& mv, const std::string& grid, double width, double sigma, double inset) {
+          if (grid != "muscle" && grid != "tendon") throw Error("grid must be 'muscle' or 'tendon', got '" + grid + "'");
+          VoxelizeSettings v;
+          v.line_width_voxels = width, v.sigma_voxels = sigma;
+          TriangleMesh mesh;
+          {
+            py::gil_scoped_release release;
+            mesh = muscle_surface(mv, grid == "tendon" ? MuscleGrid::Tendon : MuscleGrid::Muscle, v, {inset});
+          }
+          py::array_t<std::int32_t> tris({py::ssize_t(mesh.triangles.size()), py::ssize_t(3)});
+          std::copy_n(mesh.triangles.data()->data(), 3 * mesh.triangles.size(), tris.mutable_data());
+          return py::make_tuple(to_array<3>(mesh.vertices), tris);
+        },
+        py::arg("volume"), py::arg("grid") = "muscle", py::arg("line_width_voxels") = VoxelizeSettings{}.line_width_voxels,
+        py::arg("sigma_voxels") = VoxelizeSettings{}.sigma_voxels, py::arg("inset_voxels") = SurfaceSettings{}.inset_voxels,
+        "(vertices (n, 3) world, triangles (m, 3) int32, counter-clockwise from outside): the closed surface of "
+        "the volume's 'muscle' or 'tendon' grid, voxelized with these line settings.");
 }
 
 }  // namespace sinew::py_bindings

@@ -23,6 +23,13 @@ ValueType parse_type(const std::string& name) {
   throw py::value_error("unknown value type '" + name + "'");
 }
 
+GridKind parse_kind(const std::string& name) {
+  if (name == "scalar") return GridKind::Scalar;
+  if (name == "fog") return GridKind::Fog;
+  if (name == "label") return GridKind::Label;
+  throw py::value_error("grid kind must be 'scalar', 'fog' or 'label', got '" + name + "'");
+}
+
 // The numpy view (z, y, x) of a volume's values; it keeps the volume alive.
 py::array_t<float> values_view(py::object self) {
   auto& v = self.cast<Volume&>();
@@ -60,6 +67,7 @@ void bind_volume(py::module_& m) {
       .def_property_readonly("value_range", &Volume::value_range)
       .def_property_readonly("original_type", [](const Volume& v) { return value_type_name(v.original_type); })
       .def_readwrite("units", &Volume::units)
+      .def_readwrite("space", &Volume::space, "\"LPS\", \"RAS\" or \"\" (the file does not say)")
       .def_readonly("source", &Volume::source)
       .def("__repr__", [](const Volume& v) {
         return "<sinew.Volume " + std::to_string(v.dims[0]) + "x" + std::to_string(v.dims[1]) + "x" +
@@ -96,21 +104,23 @@ void bind_volume(py::module_& m) {
         py::call_guard<py::gil_scoped_release>());
   m.def("write_vdb",
         [](const std::string& path, const std::vector<py::tuple>& grids,
-           const std::map<std::string, std::string>& metadata) {
+           const std::map<std::string, std::string>& metadata, double world_scale) {
           std::vector<std::shared_ptr<Volume>> keep;
           std::vector<VdbGrid> gs;
           for (const auto& t : grids) {
-            if (t.size() != 4) throw py::value_error("each grid is (name, volume, background, fog)");
+            if (t.size() != 4) throw py::value_error("each grid is (name, volume, background, kind)");
             keep.push_back(t[1].cast<std::shared_ptr<Volume>>());
             gs.push_back({t[0].cast<std::string>(), keep.back().get(), t[2].cast<float>(),
-                          t[3].cast<bool>()});
+                          parse_kind(t[3].cast<std::string>())});
           }
           py::gil_scoped_release release;
-          write_vdb(path, gs, metadata);
+          write_vdb(path, gs, metadata, world_scale);
         },
         py::arg("path"), py::arg("grids"), py::arg("metadata") = std::map<std::string, std::string>{},
-        "Write grids [(name, volume, background, fog)] atomically; voxels equal to the "
-        "background stay inactive.");
+        py::arg("world_scale") = 1.0,
+        "Write grids [(name, volume, background, kind)] atomically, kind 'scalar', 'fog' "
+        "(densities 0..1) or 'label' (Int32 region ids); voxels equal to the background stay "
+        "inactive; world_scale multiplies the transforms (0.001: mm to metres).");
 }
 
 }  // namespace sinew::py_bindings

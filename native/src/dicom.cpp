@@ -276,6 +276,7 @@ Volume read_dicom_series_unguarded(const std::string& path) {
   vol.index_to_world = A;
   vol.units = first.modality == "CT" ? "HU" : "";
   vol.source = path;
+  vol.space = "LPS";
   const std::size_t per_file = static_cast<std::size_t>(first.columns * first.rows * first.frames);
   // The volume, and one file's decoded samples (at most 8 bytes each) while it is converted.
   check_volume_memory(path, vol.dims, static_cast<std::int64_t>(per_file) * 8);

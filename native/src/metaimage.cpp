@@ -145,6 +145,7 @@ Volume read_metaimage_file(const std::string& path) {
   vol.index_to_world = A;
   vol.original_type = *type;
   vol.source = path;
+  vol.space = "LPS";  // ITK's convention for MetaImage positions
   if (field(h, "modality") == "MET_MOD_CT") vol.units = "HU";
 
   // Data.

@@ -187,6 +187,7 @@ Volume read_nifti_file(const std::string& path) {
   vol.index_to_world = nifti_affine(header_path, h);
   vol.original_type = *type;
   vol.source = path;
+  vol.space = "RAS";
 
   const std::size_t count = vol.voxel_count();
   const std::int64_t bytes = checked_mul(header_path, static_cast<std::int64_t>(count),

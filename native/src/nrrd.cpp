@@ -325,6 +325,9 @@ Volume read_nrrd_file(const std::string& path) {
   vol.index_to_world = A;
   vol.original_type = *type;
   vol.source = path;
+  const std::string space = lower(field(h, "space"));
+  if (space == "left-posterior-superior" || space == "lps") vol.space = "LPS";
+  if (space == "right-anterior-superior" || space == "ras") vol.space = "RAS";
   for (const auto& c : h.comments)
     if (c.find("Hounsfield") != std::string::npos) vol.units = "HU";
 

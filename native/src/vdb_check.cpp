@@ -1,6 +1,7 @@
 // The structural check of VDB files (see vdb_check.h). It mirrors, read for read, what
 // OpenVDB 10 does in io::File::open, File::readGrid, MetaMap::readMeta, Transform::read,
-// DelayedLoadMetadata::readValue and the topology and buffer reads of Tree_float_5_4_3, and
+// DelayedLoadMetadata::readValue and the topology and buffer reads of Tree_float_5_4_3 (and of
+// Tree_int32_5_4_3, whose 4-byte values are laid out the same), and
 // refuses anything whose lengths do not fit the bytes that follow.
 #include "vdb_check.h"
 
@@ -37,6 +38,7 @@ constexpr std::uint32_t kZip = 0x1, kActiveMask = 0x2, kBlosc = 0x4;
 constexpr std::int32_t kMaxCoord = 1 << 29;
 constexpr std::size_t kMaxNameBytes = 1 << 16;
 const char* const kFloatTree = "Tree_float_5_4_3";
+const char* const kInt32Tree = "Tree_int32_5_4_3";
 
 // Sequential reads of a file with every length checked against its size.
 class Bytes {
@@ -429,7 +431,7 @@ const VdbGridEntry* find_vdb_grid(const VdbFileEntries& file, const std::string&
   return nullptr;
 }
 
-std::uint64_t check_vdb_float_grid(const std::string& path, const VdbFileEntries& file,
+std::uint64_t check_vdb_scalar_grid(const std::string& path, const VdbFileEntries& file,
                                    const VdbGridEntry& grid) {
   Bytes in(path);
   Counts c = grid_data(in, grid);
@@ -438,9 +440,9 @@ std::uint64_t check_vdb_float_grid(const std::string& path, const VdbFileEntries
     if (!parent)
       in.corrupt("grid '" + openvdb::io::GridDescriptor::nameAsString(grid.unique_name) +
                  "' is an instance of a missing grid");
-    if (parent->type != kFloatTree)
+    if (parent->type != grid.type || (parent->type != kFloatTree && parent->type != kInt32Tree))
       in.corrupt("grid '" + openvdb::io::GridDescriptor::nameAsString(grid.unique_name) +
-                 "' is an instance of a grid that is not a float grid");
+                 "' is an instance of a grid of another type");
     c = grid_data(in, *parent);
   }
   using Root = openvdb::FloatTree::RootNodeType;

@@ -32,9 +32,10 @@ VdbFileEntries check_vdb_file(const std::string& path);
 // The grid OpenVDB's File::readGrid(name) reads (its findDescriptor rules); nullptr if none.
 const VdbGridEntry* find_vdb_grid(const VdbFileEntries& file, const std::string& name);
 
-// Checks the data of one float grid (compression, metadata, transform, topology, buffers) and
-// of its instance parent; returns the bytes OpenVDB will allocate for the tree. Throws FileError.
-std::uint64_t check_vdb_float_grid(const std::string& path, const VdbFileEntries& file,
+// Checks the data of one float or Int32 grid (compression, metadata, transform, topology,
+// buffers) and of its instance parent; returns the bytes OpenVDB will allocate for the tree.
+// Throws FileError.
+std::uint64_t check_vdb_scalar_grid(const std::string& path, const VdbFileEntries& file,
                                    const VdbGridEntry& grid);
 
 }  // namespace sinew::detail

@@ -24,29 +24,43 @@ void init_openvdb() {
   std::call_once(once, [] { openvdb::initialize(); });
 }
 
-openvdb::math::Transform::Ptr to_transform(const Eigen::Matrix4d& A) {
+openvdb::math::Transform::Ptr to_transform(const Eigen::Matrix4d& A, double world_scale) {
   openvdb::math::Mat4d m;
   for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) m(r, c) = A(c, r);
+    for (int c = 0; c < 4; ++c) m(r, c) = A(c, r) * (c < 3 ? world_scale : 1.0);
   return openvdb::math::Transform::createLinearTransform(m);
 }
 
-openvdb::FloatGrid::Ptr dense_to_grid(const VdbGrid& g) {
+openvdb::GridBase::Ptr dense_to_grid(const VdbGrid& g, double world_scale) {
   const Volume& v = *g.volume;
   if (v.values.size() != v.voxel_count())
     throw Error("write_vdb: grid '" + g.name + "' has values that disagree with its dims");
-  auto grid = openvdb::FloatGrid::create(g.background);
   const openvdb::CoordBBox box(openvdb::Coord(0, 0, 0),
                                openvdb::Coord(int(v.dims[0] - 1), int(v.dims[1] - 1), int(v.dims[2] - 1)));
-  // OpenVDB's LayoutXYZ is x fastest, like our values.
-  openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, v.values.data());
-  // Voxels equal to the background stay inactive (tolerance 0).
-  openvdb::tools::copyFromDense(dense, grid->tree(), 0.0f);
-  grid->setTransform(to_transform(v.index_to_world));
-  grid->setName(g.name);
-  grid->setGridClass(g.fog ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
-  grid->pruneGrid();
-  return grid;
+  openvdb::GridBase::Ptr out;
+  if (g.kind == GridKind::Label) {
+    // Region ids as integers; a volume holds them as floats, so they are rounded.
+    std::vector<std::int32_t> ids(v.values.size());
+    std::transform(v.values.begin(), v.values.end(), ids.begin(),
+                   [](float x) { return static_cast<std::int32_t>(std::lround(x)); });
+    auto grid = openvdb::Int32Grid::create(static_cast<std::int32_t>(std::lround(g.background)));
+    openvdb::tools::Dense<const std::int32_t, openvdb::tools::LayoutXYZ> dense(box, ids.data());
+    openvdb::tools::copyFromDense(dense, grid->tree(), 0);
+    grid->pruneGrid();
+    out = grid;
+  } else {
+    auto grid = openvdb::FloatGrid::create(g.background);
+    // OpenVDB's LayoutXYZ is x fastest, like our values.
+    openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, v.values.data());
+    // Voxels equal to the background stay inactive (tolerance 0).
+    openvdb::tools::copyFromDense(dense, grid->tree(), 0.0f);
+    grid->pruneGrid();
+    out = grid;
+  }
+  out->setTransform(to_transform(v.index_to_world, world_scale));
+  out->setName(g.name);
+  out->setGridClass(g.kind == GridKind::Fog ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
+  return out;
 }
 
 namespace {
@@ -89,11 +103,13 @@ void write_grids(const std::string& path, const openvdb::GridPtrVec& grids, cons
 using detail::init_openvdb;
 
 void write_vdb(const std::string& path, const std::vector<VdbGrid>& grids,
-               const std::map<std::string, std::string>& metadata) {
+               const std::map<std::string, std::string>& metadata, double world_scale) {
   init_openvdb();
   if (grids.empty()) throw Error("write_vdb: no grids to write to " + path);
+  if (!(world_scale > 0.0) || !std::isfinite(world_scale))
+    throw Error("write_vdb: the world scale must be positive, got " + std::to_string(world_scale));
   openvdb::GridPtrVec out;
-  for (const auto& g : grids) out.push_back(detail::dense_to_grid(g));
+  for (const auto& g : grids) out.push_back(detail::dense_to_grid(g, world_scale));
   openvdb::MetaMap meta;
   for (const auto& [k, val] : metadata) meta.insertMeta(k, openvdb::StringMetadata(val));
   detail::write_grids(path, out, meta);
@@ -108,7 +124,7 @@ Volume read_vdb_checked(const std::string& path, const std::string& grid_name) {
   const detail::VdbFileEntries entries = detail::check_vdb_file(path);
   using openvdb::io::GridDescriptor;
   auto check_grid = [&](const detail::VdbGridEntry& g) {
-    const std::uint64_t tree = detail::check_vdb_float_grid(path, entries, g);
+    const std::uint64_t tree = detail::check_vdb_scalar_grid(path, entries, g);
     check_allocation(static_cast<std::size_t>(tree),
                      "the grid '" + GridDescriptor::nameAsString(g.unique_name) + "'", path);
     return tree;
@@ -130,8 +146,9 @@ Volume read_vdb_checked(const std::string& path, const std::string& grid_name) {
     } else {
       const detail::VdbGridEntry* g = detail::find_vdb_grid(entries, grid_name);
       if (!g || !file.hasGrid(grid_name)) throw FileError(path, "has no grid named '" + grid_name + "'");
-      if (g->type != "Tree_float_5_4_3")
-        throw FileError(path, "grid '" + grid_name + "' is not a float grid (it is a " + g->type + ")");
+      if (g->type != "Tree_float_5_4_3" && g->type != "Tree_int32_5_4_3")
+        throw FileError(path, "grid '" + grid_name + "' is neither a float nor an Int32 grid (it is a " +
+                                  g->type + ")");
       tree_bytes = check_grid(*g);
       base = file.readGrid(grid_name);
     }
@@ -140,6 +157,11 @@ Volume read_vdb_checked(const std::string& path, const std::string& grid_name) {
     throw FileError(path, std::string("not a readable VDB file: ") + e.what());
   }
   auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
+  if (auto ids = openvdb::gridPtrCast<openvdb::Int32Grid>(base)) {  // a label grid: ids as floats
+    grid = openvdb::FloatGrid::create(std::make_shared<openvdb::FloatTree>(ids->tree()));
+    grid->setTransform(ids->transform().copy());
+    grid->insertMeta(*ids);
+  }
   if (!grid) throw FileError(path, "grid '" + base->getName() + "' is not a float grid");
   const auto map = grid->transform().baseMap();
   if (!map->isLinear()) throw FileError(path, "grid '" + base->getName() + "' has a non-linear transform");

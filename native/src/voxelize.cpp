@@ -95,7 +95,7 @@ Line line_in(const VoxelSpace& space, const VoxelizeSettings& st) {
   g.Linv = g.L.inverse();
   const double voxel = g.L.colwise().norm().minCoeff();
   g.radius = 0.5 * st.line_width_voxels * voxel;
-  const double sigma = (st.sigma_voxels > 0 ? st.sigma_voxels : st.line_width_voxels / 5.0) * voxel;
+  const double sigma = line_sigma_voxels(st) * voxel;
   g.r2 = float(g.radius * g.radius);
   g.inv2s2 = 1.0 / (2.0 * sigma * sigma);
   for (int a = 0; a < 3; ++a) g.reach[a] = g.radius * g.Linv.row(a).norm();
@@ -390,10 +390,19 @@ std::shared_ptr<MuscleVolume::Grids> assemble_grids(std::vector<BrickOut>& out, 
   g->fiber_direction->setName("fiber_direction");
   g->muscle->setGridClass(openvdb::GRID_FOG_VOLUME);
   g->tendon->setGridClass(openvdb::GRID_FOG_VOLUME);
+  // Unit tangents in world axes: they turn with the grid's linear map, not its inverse transpose.
+  // No grid class fits a voxel-centred direction field (staggered is for face velocities).
+  g->fiber_direction->setGridClass(openvdb::GRID_UNKNOWN);
+  g->fiber_direction->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
+  g->fiber_direction->setIsInWorldSpace(true);
   return g;
 }
 
 }  // namespace
+
+double line_sigma_voxels(const VoxelizeSettings& st) {
+  return st.sigma_voxels > 0 ? st.sigma_voxels : st.line_width_voxels / 5.0;
+}
 
 VoxelSpace upsampled_space(const Volume& ct, int factor) {
   if (factor < 1 || factor > 16) throw Error("upsampling factor must be 1..16, got " + std::to_string(factor));
@@ -440,13 +449,17 @@ MuscleVolume voxelize_fibers(const std::vector<FiberBundle>& bundles, const Voxe
 void write_muscle_vdb(const std::string& path, const MuscleVolume& mv, const MuscleVdbExtras& ex,
                       const std::map<std::string, std::string>& metadata) {
   detail::init_openvdb();
+  if (!(ex.world_scale > 0.0) || !std::isfinite(ex.world_scale))
+    throw Error("write_muscle_vdb: the world scale must be positive");
   const auto& g = mv.grids();
   openvdb::GridPtrVec grids{g.muscle->deepCopy(), g.tendon->deepCopy(), g.fiber_direction->deepCopy()};
-  if (ex.labels) grids.push_back(detail::dense_to_grid({"label", ex.labels, 0.0f, false}));
+  for (auto& grid : grids) grid->setTransform(detail::to_transform(mv.space().index_to_world, ex.world_scale));
+  const double scale = ex.world_scale;
+  if (ex.labels) grids.push_back(detail::dense_to_grid({"label", ex.labels, 0.0f, GridKind::Label}, scale));
   if (ex.ct) {
     const Volume& ct = *ex.ct;
     const float bg = ct.values.empty() ? 0.0f : *std::min_element(ct.values.begin(), ct.values.end());
-    grids.push_back(detail::dense_to_grid({"ct", &ct, bg, false}));
+    grids.push_back(detail::dense_to_grid({"ct", &ct, bg}, scale));
     const float lo = ex.density_window[0], hi = ex.density_window[1];
     if (!(hi > lo)) throw Error("write_muscle_vdb: density window must have high > low");
     // Density at the CT's resolution: the CT window, replaced by the muscle where there is one.
@@ -464,16 +477,16 @@ void write_muscle_vdb(const std::string& path, const MuscleVolume& mv, const Mus
           density.values[idx] = m > 0.0f ? m : std::clamp((ct.values[idx] - lo) / (hi - lo), 0.0f, 1.0f);
         }
     });
-    grids.push_back(detail::dense_to_grid({"density", &density, 0.0f, true}));
+    grids.push_back(detail::dense_to_grid({"density", &density, 0.0f, GridKind::Fog}, scale));
   }
   openvdb::MetaMap meta;
   meta.insertMeta("generator", openvdb::StringMetadata("sinew"));
   meta.insertMeta("version", openvdb::StringMetadata(SINEW_VERSION));
-  if (ex.ct) meta.insertMeta("source_ct", openvdb::StringMetadata(ex.ct->source));
+  if (!ex.source.empty()) meta.insertMeta("source_ct", openvdb::StringMetadata(ex.source));
   std::ostringstream regions, muscles, voxel;
   for (const auto& [id, name] : ex.region_names) regions << (regions.tellp() > 0 ? "," : "") << id << ":" << name;
   for (const auto& name : ex.muscle_names) muscles << (muscles.tellp() > 0 ? "," : "") << name;
-  const Eigen::Vector3d vs = mv.space().index_to_world.topLeftCorner<3, 3>().colwise().norm();
+  const Eigen::Vector3d vs = mv.space().index_to_world.topLeftCorner<3, 3>().colwise().norm() * scale;
   voxel << vs.x() << " " << vs.y() << " " << vs.z();
   meta.insertMeta("regions", openvdb::StringMetadata(regions.str()));
   meta.insertMeta("muscles", openvdb::StringMetadata(muscles.str()));

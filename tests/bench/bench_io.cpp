@@ -22,7 +22,7 @@ void BM_WriteDemoCtVdb(benchmark::State& state) {
   const sinew::Volume v = sinew::read_volume(kDemo);
   const auto path = (std::filesystem::temp_directory_path() / "sinew_bench_ct.vdb").string();
   const float air = v.value_range()[0];
-  for (auto _ : state) sinew::write_vdb(path, {{"ct", &v, air, false}});
+  for (auto _ : state) sinew::write_vdb(path, {{"ct", &v, air}});
   state.counters["MB"] = std::filesystem::file_size(path) / 1e6;
   std::filesystem::remove(path);
 }

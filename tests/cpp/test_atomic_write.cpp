@@ -53,7 +53,7 @@ Volume noisy(int n) {
   setrlimit(RLIMIT_FSIZE, &rl);
   int ok = 0;
   try {
-    write_vdb(dir + "/ct.vdb", {{"ct", &big, -1.0f, false}});
+    write_vdb(dir + "/ct.vdb", {{"ct", &big, -1.0f}});
   } catch (const FileError& e) {
     ok += std::string(e.what()).find("write failed") != std::string::npos;
     std::fprintf(stderr, "%s\n", e.what());
@@ -108,7 +108,7 @@ TEST(AtomicWrite, WriteErrorsAreNoticedOnAFullDevice) {
   // The VDB writer through it.
   detail::init_openvdb();
   Volume v({8, 8, 8}, 1.0f);
-  openvdb::GridPtrVec grids{detail::dense_to_grid({"ct", &v, 0.0f, false})};
+  openvdb::GridPtrVec grids{detail::dense_to_grid({"ct", &v, 0.0f})};
   try {
     detail::write_grids_to("/dev/full", "ct.vdb", grids, openvdb::MetaMap());
     ADD_FAILURE() << "a VDB write to /dev/full went unnoticed";
@@ -122,7 +122,7 @@ TEST(AtomicWrite, WriteErrorsAreNoticedOnAFullDevice) {
 TEST(AtomicWrite, AFullDiskKeepsTheOldFile) {
   const auto dir = scratch_dir();
   const Volume old_volume = noisy(8);
-  write_vdb(dir + "/ct.vdb", {{"ct", &old_volume, -1.0f, false}});
+  write_vdb(dir + "/ct.vdb", {{"ct", &old_volume, -1.0f}});
   write_nrrd(dir + "/ct.nrrd", old_volume);
   const std::string old_vdb = slurp(dir + "/ct.vdb"), old_nrrd = slurp(dir + "/ct.nrrd");
   GTEST_FLAG_SET(death_test_style, "threadsafe");

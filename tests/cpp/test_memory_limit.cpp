@@ -134,7 +134,7 @@ TEST(MemoryLimit, ReadersRefuseVolumesAboveTheLimit) {
   std::string slc = "11111\n64 64 64\n8\n1 1 1\n1\n2\n0\n0\n0 0 X" + std::string(64 * 64 * 64, '\1');
   write_bytes(dir + "/v.slc", slc);
   Volume small({64, 64, 64}, 1.0f);
-  write_vdb(dir + "/v.vdb", {{"ct", &small, 0.0f, false}});
+  write_vdb(dir + "/v.vdb", {{"ct", &small, 0.0f}});
   RawLayout layout;
   layout.dims = {64, 64, 64};
   const std::vector<std::pair<std::string, std::function<Volume(const std::string&)>>> readers = {

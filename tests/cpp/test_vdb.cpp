@@ -13,7 +13,7 @@ TEST(Vdb, WriteReadKeepsValuesAffineAndMetadata) {
   v.values[v.index(1, 2, 3)] = 40.0f;
   v.values[v.index(5, 4, 0)] = 700.0f;
   v.index_to_world << 0.8, 0, 0, 121, 0, 0.8, 0, 198, 0, 0, 1.5, 150, 0, 0, 0, 1;
-  write_vdb(dir + "/ct.vdb", {{"ct", &v, -1024.0f, false}}, {{"source", "unit-test"}});
+  write_vdb(dir + "/ct.vdb", {{"ct", &v, -1024.0f}}, {{"source", "unit-test"}});
 
   openvdb::initialize();
   openvdb::io::File f(dir + "/ct.vdb");
@@ -45,6 +45,6 @@ TEST(Vdb, BadFilesRaiseFileErrors) {
   EXPECT_THROW(read_vdb(dir + "/junk.vdb"), FileError);
   EXPECT_THROW(read_vdb(dir + "/none.vdb"), FileError);
   Volume v({2, 2, 2}, 1.0f);
-  write_vdb(dir + "/a.vdb", {{"ct", &v, 0.0f, false}});
+  write_vdb(dir + "/a.vdb", {{"ct", &v, 0.0f}});
   EXPECT_THROW(read_vdb(dir + "/a.vdb", "nope"), FileError);
 }

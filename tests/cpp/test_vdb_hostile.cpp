@@ -39,7 +39,7 @@ std::string real_vdb(const std::string& dir) {
   Volume b({6, 5, 4}, -1024.0f);
   b.values[b.index(1, 2, 3)] = 40.0f;
   b.values[b.index(5, 4, 0)] = 700.0f;
-  write_vdb(dir + "/real.vdb", {{"muscle", &a, 0.0f, true}, {"ct", &b, -1024.0f, false}},
+  write_vdb(dir + "/real.vdb", {{"muscle", &a, 0.0f, GridKind::Fog}, {"ct", &b, -1024.0f}},
             {{"source", "test"}});
   return slurp(dir + "/real.vdb");
 }
@@ -240,8 +240,10 @@ TEST(HostileVdb, ValidFilesOfEveryKindStillRead) {
             for (int i = 0; i < v.dims[0]; i += 5)
               ASSERT_EQ(v.at(i, j, k), acc.getValue(box.min() + Coord(i, j, k))) << path << " " << name;
       }
-      expect_file_error([](const std::string& p) { return read_vdb(p, "labels"); }, path,
-                        "is not a float grid");
+      // An Int32 grid (a label grid) named explicitly is read as float ids, through the same checks.
+      const Volume ids = read_vdb(path, "labels");
+      ASSERT_EQ(ids.dims, (std::array<std::int64_t, 3>{1, 1, 1}));
+      EXPECT_EQ(ids.at(0, 0, 0), 5.0f);
     }
 }
 
@@ -249,7 +251,7 @@ TEST(HostileVdb, ValidFilesOfEveryKindStillRead) {
 TEST(HostileVdb, RealCtRoundTrips) {
   const auto dir = scratch_dir();
   const Volume ct = read_volume(shared_data("vtk_headsq/quarter.nhdr"));
-  write_vdb(dir + "/ct.vdb", {{"ct", &ct, -1.0f, false}});
+  write_vdb(dir + "/ct.vdb", {{"ct", &ct, -1.0f}});
   const Volume back = read_vdb(dir + "/ct.vdb");
   ASSERT_EQ(back.dims, ct.dims);
   EXPECT_TRUE(back.values == ct.values);

@@ -211,6 +211,7 @@ TEST(Voxelize, WrittenVdbReadsBackWithOpenVdb) {
   ex.region_names = {{1, "skin"}, {2, "muscle"}};
   ex.muscle_names = {"spindle"};
   ex.density_window = {-1000.0f, 1000.0f};
+  ex.source = "synthetic.nhdr";
   write_muscle_vdb(dir + "/muscles.vdb", mv, ex, {{"session", "unit-test"}});
 
   openvdb::initialize();
@@ -227,13 +228,16 @@ TEST(Voxelize, WrittenVdbReadsBackWithOpenVdb) {
   auto muscle = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid("muscle"));
   auto tendon = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid("tendon"));
   auto direction = openvdb::gridPtrCast<openvdb::Vec3SGrid>(f.readGrid("fiber_direction"));
-  auto label = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid("label"));
+  auto label = openvdb::gridPtrCast<openvdb::Int32Grid>(f.readGrid("label"));
   auto ctg = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid("ct"));
   auto density = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid("density"));
   ASSERT_TRUE(muscle && tendon && direction && label && ctg && density);
   f.close();
   EXPECT_EQ(muscle->getGridClass(), openvdb::GRID_FOG_VOLUME);
   EXPECT_EQ(density->getGridClass(), openvdb::GRID_FOG_VOLUME);
+  EXPECT_EQ(direction->getVectorType(), openvdb::VEC_CONTRAVARIANT_RELATIVE);
+  EXPECT_TRUE(direction->getMetadata<openvdb::StringMetadata>(openvdb::GridBase::META_GRID_CLASS));
+  EXPECT_TRUE(direction->isInWorldSpace());
   EXPECT_EQ(muscle->activeVoxelCount(), mv.active_voxels());
   EXPECT_EQ(tendon->activeVoxelCount(), mv.tendon_voxels());
   EXPECT_GT(mv.tendon_voxels(), 0u);  // the default rear tendon
@@ -250,7 +254,7 @@ TEST(Voxelize, WrittenVdbReadsBackWithOpenVdb) {
   const auto wc = ctg->indexToWorld(openvdb::Vec3d(35, 0, 0));
   EXPECT_NEAR(wc.x(), 50.0, 1e-9);
   EXPECT_EQ(ctg->tree().getValue(openvdb::Coord(35, 3, 3)), 750.0f);
-  EXPECT_EQ(label->tree().getValue(openvdb::Coord(3, 4, 5)), 2.0f);
+  EXPECT_EQ(label->tree().getValue(openvdb::Coord(3, 4, 5)), 2);
   // Density: the CT window away from the muscle, the muscle where it is.
   EXPECT_FLOAT_EQ(density->tree().getValue(openvdb::Coord(35, 3, 3)), 0.875f);
   EXPECT_FALSE(density->tree().isValueOn(openvdb::Coord(2, 2, 2)));  // air (-1000) maps to 0
@@ -258,6 +262,20 @@ TEST(Voxelize, WrittenVdbReadsBackWithOpenVdb) {
   const openvdb::Coord ca(int(std::lround(axis_mid.x())), int(std::lround(axis_mid.y())), int(std::lround(axis_mid.z())));
   EXPECT_GT(density->tree().getValue(ca), 0.5f);
   EXPECT_GT(ctg->tree().getValue(ca), -1001.0f);
+
+  // In metres every grid's transform, and the voxel size, are scaled; the values are not.
+  ex.world_scale = 0.001;
+  write_muscle_vdb(dir + "/muscles_m.vdb", mv, ex);
+  openvdb::io::File fm(dir + "/muscles_m.vdb");
+  fm.open();
+  EXPECT_EQ(fm.getMetadata()->metaValue<std::string>("voxel_size"), "0.001 0.001 0.001");
+  for (const char* name : {"muscle", "fiber_direction", "label", "ct", "density"}) {
+    const auto w_m = fm.readGrid(name)->indexToWorld(openvdb::Vec3d(35, 0, 0));
+    const auto w_mm = (std::string(name) == "muscle" || std::string(name) == "fiber_direction" ? muscle : ctg)
+                          ->indexToWorld(openvdb::Vec3d(35, 0, 0));
+    EXPECT_NEAR(w_m.x(), w_mm.x() * 0.001, 1e-12) << name;
+  }
+  fm.close();
 }
 
 TEST(Voxelize, BadSettingsAreErrors) {

@@ -16,7 +16,7 @@ int main(int argc, char** argv) {
   try {
     const sinew::Volume v = sinew::read_volume(argv[2]);
     if (what == "vdb")
-      sinew::write_vdb(argv[3], {{"ct", &v, v.value_range()[0], false}});
+      sinew::write_vdb(argv[3], {{"ct", &v, v.value_range()[0]}});
     else if (what == "nrrd")
       sinew::write_nrrd(argv[3], v);
     else

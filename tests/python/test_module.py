@@ -57,7 +57,7 @@ def test_vdb_round_trip_from_python(tmp_path):
     A[:3, 3] = [10, 20, 30]
     vol = sinew.Volume(arr, A, "HU")
     path = str(tmp_path / "v.vdb")
-    sinew.write_vdb(path, [("ct", vol, -1024.0, False)], {"generator": "test"})
+    sinew.write_vdb(path, [("ct", vol, -1024.0, "scalar")], {"generator": "test"})
     back = sinew.read_vdb(path, "ct")
     assert back.dims == [1, 1, 1]
     assert back.values[0, 0, 0] == 55

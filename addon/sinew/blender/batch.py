@@ -49,7 +49,8 @@ def run(session_path, log=print):
     if "muscles_vdb" in report["outputs"]:
         upsample = session.get("muscle_volume", {}).get("upsample", 1)
         muscles = muscle_object.add_muscle_object(bpy.context, report["outputs"]["muscles_vdb"],
-                                                  min(volume.spacing) / upsample)
+                                                  min(volume.spacing) / upsample,
+                                                  units=session.get("output", {}).get("units", io.DEFAULT_UNITS))
         # Bone from the CT for context around the muscles, seen from behind unless the
         # session names a camera (the calf muscles are posterior).
         materials.set_transfer_function(obj.active_material, resolve_spec("ct_bone"))

@@ -4,6 +4,7 @@ along the fibers (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of line illuminat
 import bpy
 import numpy as np
 
+from .. import io
 from . import materials
 from .caches import load_grids
 from .ct_object import MM_TO_M
@@ -14,13 +15,14 @@ LIGHT = (0.45, -0.55, 0.70)  # a light from front-left-above, in world axes
 OPACITY = 0.35  # per output voxel at full fiber weight
 
 
-def add_muscle_object(context, vdb_path, voxel_size_mm, name="Muscles"):
+def add_muscle_object(context, vdb_path, voxel_size_mm, name="Muscles", units=io.DEFAULT_UNITS):
+    """units: the VDB's world units (a muscles.vdb written in metres needs no scale)."""
     data = bpy.data.volumes.new(name)
     data.filepath = vdb_path
     data.render.space = "WORLD"
     data.grids.load()
     obj = bpy.data.objects.new(name, data)
-    obj.scale = (MM_TO_M,) * 3
+    obj.scale = (MM_TO_M / io.world_scale(units),) * 3
     obj["sinew_muscles"] = True
     data.materials.append(_material(f"{name} fibers", voxel_size_mm * MM_TO_M))
     context.scene.collection.objects.link(obj)

@@ -29,20 +29,30 @@ struct RawLayout {
 };
 Volume read_raw(const std::string& path, const RawLayout& layout);
 
-// A float grid of a VDB file (the first float grid when grid is empty).
+// A float grid of a VDB file (the first float grid when grid is empty); a grid named
+// explicitly may also be an Int32 grid (a label grid), read as float region ids.
 Volume read_vdb(const std::string& path, const std::string& grid = "");
+
+// What a written grid holds, which sets its value type and OpenVDB grid class the way
+// OpenVDB's tools and Houdini expect them.
+enum class GridKind {
+  Scalar,  // float values of no class OpenVDB names (the CT in HU): class unknown
+  Fog,     // densities 0..1 over a 0 background: class fog volume
+  Label,   // region ids: an Int32 grid, values rounded (class unknown: OpenVDB has none for ids)
+};
 
 // One named grid of a VDB file to write; values equal to `background` are left inactive.
 struct VdbGrid {
   std::string name;
   const Volume* volume;
   float background = 0.0f;
-  bool fog = false;  // grid class fog volume (densities 0..1)
+  GridKind kind = GridKind::Scalar;
 };
-// Writes all grids with the volume's affine as their transform, atomically
-// (temp file then rename). Metadata strings go on the file.
+// Writes all grids with the volume's affine, times `world_scale`, as their transform,
+// atomically (temp file then rename). world_scale 0.001 turns millimetres into the metres of
+// Houdini and Blender scenes. Metadata strings go on the file.
 void write_vdb(const std::string& path, const std::vector<VdbGrid>& grids,
-               const std::map<std::string, std::string>& metadata = {});
+               const std::map<std::string, std::string>& metadata = {}, double world_scale = 1.0);
 
 void write_nrrd(const std::string& path, const Volume& volume);  // float, gzip, atomic
 

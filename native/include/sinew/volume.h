@@ -21,6 +21,9 @@ struct Volume {
   Eigen::Matrix4d index_to_world = Eigen::Matrix4d::Identity();
   ValueType original_type = ValueType::Float32;
   std::string units;   // "HU" where the file says so, else empty
+  // The anatomical frame of the world axes: "LPS" (DICOM, MetaImage, most NRRD), "RAS" (NIfTI),
+  // or empty where the file does not say. Label maps written back for medical tools need it.
+  std::string space;
   std::string source;  // path it was read from
 
   Volume() = default;

@@ -31,10 +31,14 @@ struct VoxelizeSettings {
   int upsample = 1;                // the caller's upsampled_space factor (fine voxels per CT voxel edge)
 };
 
+// The Gaussian s in voxels: sigma_voxels, or line_width / 5 when that is 0.
+double line_sigma_voxels(const VoxelizeSettings& settings);
+
 // muscle = exp(-d^2 / (2 s^2)) with d the distance to the nearest fiber segment, so the peak is
 // 1 on each fiber and the value is the same whatever the order segments are visited in (the
 // result does not depend on the thread count). fiber_direction is the world unit tangent of
-// that nearest segment (ties go to the earlier segment); tendon is the same weight over the
+// that nearest segment (ties go to the earlier segment), tagged as a contravariant (tangent)
+// vector in world space for OpenVDB's tools and Houdini; tendon is the same weight over the
 // tendon segments only (a segment is tendon when both its vertices are).
 class MuscleVolume {
  public:
@@ -66,12 +70,15 @@ struct MuscleVdbExtras {
   std::array<float, 2> density_window{0.0f, 1500.0f};  // CT values mapped to density 0..1
   std::map<int, std::string> region_names;
   std::vector<std::string> muscle_names;
+  std::string source;        // the CT as a reader of the file finds it (relative to it, or a file name)
+  double world_scale = 1.0;  // multiplies every grid's world coordinates (0.001: mm to metres)
 };
 
-// Writes grids muscle, tendon (fog volumes), fiber_direction (vec3f), and where given label,
-// ct and density (CT window mapped to 0..1, replaced by the muscle value where the muscle grid
-// is non-zero, at the CT's resolution), atomically. Metadata: generator, version, source CT,
-// regions, muscles, voxel size, plus `metadata`.
+// Writes grids muscle, tendon (fog volumes), fiber_direction (vec3f), and where given label
+// (Int32 ids), ct and density (CT window mapped to 0..1, replaced by the muscle value where the
+// muscle grid is non-zero, at the CT's resolution; a fog volume), atomically. Metadata:
+// generator, version, source_ct (extras.source), regions, muscles, voxel size (in the scaled
+// world units), plus `metadata`.
 void write_muscle_vdb(const std::string& path, const MuscleVolume& muscles, const MuscleVdbExtras& extras,
                       const std::map<std::string, std::string>& metadata = {});
 
