@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from . import io
+from . import exports, io
 from ._native import Classification, Volume, camera_rays, index_rays_to_world, sample_ray, write_vdb
 from .errors import SinewError
 from .fields import vec3 as _vec3
@@ -175,7 +175,8 @@ def classify_session(session, volume, transfer_function, out_dir=None, resolve_t
     Returns (label Volume in the CT's index space and transform, report dict). With
     `out_dir`, also writes `labels.vdb` there (the report is the caller's to merge into
     report.json); `folder` is where it will stand (default out_dir), which its source path is
-    relative to.
+    relative to. With output.export "label_map", also the label maps for medical tools
+    (exports.write_label_maps; their paths in the report's `label_maps`).
     """
     labels, report = classify(volume, transfer_function, session.get("regions", []),
                               session.get("marks", []), session.get("classification"), resolve_tf)
@@ -186,4 +187,6 @@ def classify_session(session, volume, transfer_function, out_dir=None, resolve_t
         write_labels(path, vol, session.get("regions", []), io.source_name(volume.source, folder or out_dir),
                      session.get("output", {}).get("units", io.DEFAULT_UNITS))
         report["labels_path"] = path
+        if "label_map" in session.get("output", {}).get("export", []):
+            report["label_maps"] = exports.write_label_maps(out_dir, vol, volume, session.get("regions", []))
     return vol, report

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from . import _native, io
+from . import _native, exports, io
 from .errors import SinewError
 from .fields import points as _points
 from .fields import vec3 as _vec3
@@ -261,7 +261,9 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, f
 
     Writes ``<out_dir>/muscles.vdb`` (grids muscle, tendon, fiber_direction, ct, density and
     label when label_volume is given; in session["output"]["units"]) and
-    ``<out_dir>/fibers.json`` (write_fibers_json). Relative out_dir is taken relative to base_dir; `folder`
+    ``<out_dir>/fibers.json`` (write_fibers_json), and the muscle exports the session's
+    output.export names: "meshes" (muscle_<name>.obj/.ply, sinew.exports.muscle_surfaces) and
+    "fibers" (fibers.obj/.vtk/.usda). Relative out_dir is taken relative to base_dir; `folder`
     is where the files will stand (default out_dir), which the VDB's source path is relative
     to. Raises SinewError on a bad session.
     """
@@ -310,5 +312,27 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, f
     report["timings_s"]["write"] = time.perf_counter() - t0
     report["muscle_volume"] = _volume_report(mv, dims, A)
     report["files"] = {"vdb": vdb_path, "fibers": fibers_path}
+    report["files"].update(_export_muscles(output.get("export", []), bundles, (dims, A), vol, units, out_dir,
+                                           report["timings_s"]))
     report["timings_s"]["total"] = time.perf_counter() - t_start
     return report
+
+
+def _export_muscles(kinds, bundles, space, vol, units, out_dir, timings):
+    """The session's muscle exports (output.export "meshes", "fibers"); returns their files."""
+    vol = {**MUSCLE_VOLUME, **vol}
+    files = {}
+    if "meshes" in kinds:
+        t0 = time.perf_counter()
+        meshes = exports.muscle_surfaces(bundles, space, float(vol["line_width_voxels"]),
+                                         float(vol["sigma_voxels"]), int(vol["threads"]))
+        for name, paths in exports.write_surfaces(out_dir, meshes, units).items():
+            files.update({f"surface_{name}_{os.path.splitext(p)[1][1:]}": p for p in paths})
+        timings["export_meshes"] = time.perf_counter() - t0
+    if "fibers" in kinds:
+        t0 = time.perf_counter()
+        voxel_mm = float(np.linalg.norm(np.asarray(space[1])[:3, :3], axis=0).min())
+        width = float(vol["line_width_voxels"]) * voxel_mm  # the fiber lines of the muscle volume
+        files.update({f"fibers_{k}": p for k, p in exports.write_fibers(out_dir, bundles, units, width).items()})
+        timings["export_fibers"] = time.perf_counter() - t0
+    return files

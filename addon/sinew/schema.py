@@ -8,6 +8,7 @@ by the stages themselves; this module checks what the file alone can tell.
 """
 
 from .errors import SessionError, SpecError
+from .exports import KINDS as EXPORT_KINDS
 from .io import WORLD_SCALE
 from .fields import boolean, integer, mapping, number, points, sequence, string, vec3
 from .transfer import resolve_spec
@@ -113,6 +114,10 @@ def _check(session):
         _check_muscle(entry, f"muscles[{i}]")
     _fields(session.get("muscle_volume", {}), "muscle_volume", MUSCLE_VOLUME_FIELDS)
     _check_output(session.get("output", {}))
+    for kind in session.get("output", {}).get("export", []):
+        needs = {"meshes": "muscles", "fibers": "muscles", "label_map": "marks"}[kind]
+        if not session.get(needs):
+            raise SpecError("output.export", f"'{kind}' needs '{needs}' in the session")
 
 
 def _fields(obj, field, checkers, extra=()):
@@ -272,11 +277,15 @@ def _check_muscle(entry, field):
 
 
 def _check_output(output):
-    mapping(output, "output", {"dir", "render", "units"})
+    mapping(output, "output", {"dir", "render", "units", "export"})
     if "dir" in output and (not isinstance(output["dir"], str) or not output["dir"]):
         raise SpecError("output.dir", "must be a folder path")
     if "units" in output:
         string(output["units"], "output.units", tuple(WORLD_SCALE))
+    kinds = [string(k, f"output.export[{i}]", EXPORT_KINDS)
+             for i, k in enumerate(sequence(output.get("export", []), "output.export"))]
+    if len(set(kinds)) != len(kinds):
+        raise SpecError("output.export", f"names an export twice: {kinds}")
     render = mapping(output.get("render", {}), "output.render", {"size", "samples", "camera"})
     for k, s in enumerate(sequence(render.get("size", [800, 800]), "output.render.size", 2)):
         integer(s, f"output.render.size[{k}]", 1, 16384)

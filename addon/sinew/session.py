@@ -90,6 +90,9 @@ def _run_stages(session, base_dir, out, stage, log):
         labels, creport = classify_session(session, volume, transfer_function(tf_spec), out_dir=stage,
                                            resolve_tf=transfer_function, folder=out)
         creport["labels_path"] = final(creport["labels_path"])
+        if "label_maps" in creport:
+            creport["label_maps"] = {k: final(v) for k, v in creport["label_maps"].items()}
+            report["outputs"].update({f"label_map_{k}": v for k, v in creport["label_maps"].items()})
         report["classification"] = creport
         report["timings_s"]["classification"] = creport["timings_s"]["total"]
         report["outputs"]["labels"] = creport["labels_path"]
