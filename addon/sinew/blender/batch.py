@@ -60,6 +60,10 @@ def run(session_path, log=print):
         scene.camera = camera
         materials.set_transfer_function(obj.active_material, tf_spec)
         muscles.data.filepath = bpy.path.relpath(muscles.data.filepath)
+        # The exported surfaces and fibers join the saved scene (after the renders, which show
+        # the volume).
+        for o in muscle_object.add_exported_objects(bpy.context, obj, report["outputs"], session):
+            o.hide_render = True
     obj.data.filepath = bpy.path.relpath(obj.data.filepath)
     bpy.ops.wm.save_mainfile()
     report["outputs"]["blend"] = blend

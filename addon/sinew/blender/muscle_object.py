@@ -1,16 +1,21 @@
 """The muscle Volume object: muscles.vdb's fiber density shaded red, tendons white, lit
-along the fibers (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of line illumination)."""
+along the fibers (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of line illumination); and,
+on request, the muscles as mesh objects (their surfaces) and as curve objects that render
+(their fibers, bevelled)."""
+
+import os
 
 import bpy
 import numpy as np
 
-from .. import io
+from .. import exports, io, modeling
+from ..parameters import MUSCLE_VOLUME
 from . import materials
 from .caches import load_grids
 from .ct_object import MM_TO_M
 
-MUSCLE_RED = (0.75, 0.10, 0.08, 1.0)
-TENDON_WHITE = (0.95, 0.93, 0.88, 1.0)
+MUSCLE_RED = (*exports.MUSCLE_RED, 1.0)
+TENDON_WHITE = (*exports.TENDON_WHITE, 1.0)
 LIGHT = (0.45, -0.55, 0.70)  # a light from front-left-above, in world axes
 OPACITY = 0.35  # per output voxel at full fiber weight
 
@@ -128,3 +133,90 @@ def show_fibers(context, obj, bundle, name, ct_obj):
         spline.points.add(len(points[f]) - 1)
         spline.points.foreach_set("co", np.c_[points[f], np.ones(len(points[f]))].ravel())
     return obj
+
+
+def _principled(name, colour):
+    """A surface material of one colour (its own nodes: a new material's default tree
+    depends on what Blender last made)."""
+    mat = bpy.data.materials.get(name)
+    if mat is None:
+        mat = bpy.data.materials.new(name)
+        mat.use_nodes = True
+        nodes = mat.node_tree.nodes
+        nodes.clear()
+        bsdf = nodes.new("ShaderNodeBsdfPrincipled")
+        bsdf.inputs["Base Color"].default_value = colour
+        out = nodes.new("ShaderNodeOutputMaterial")
+        out.location = (300, 0)
+        mat.node_tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+        mat.diffuse_color = colour
+    return mat
+
+
+def add_surface_object(context, name, vertices_mm, triangles, ct_obj):
+    """A mesh object of a muscle surface (world mm, placed with the CT), red, or white for a
+    tendon."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(vertices_mm))
+    mesh.vertices.foreach_set("co", np.asarray(vertices_mm, dtype=np.float32).ravel())
+    mesh.loops.add(3 * len(triangles))
+    mesh.loops.foreach_set("vertex_index", np.asarray(triangles, dtype=np.int32).ravel())
+    mesh.polygons.add(len(triangles))
+    mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * len(triangles), 3, dtype=np.int32))
+    mesh.polygons.foreach_set("loop_total", np.full(len(triangles), 3, dtype=np.int32))
+    mesh.update(calc_edges=True)
+    mesh.validate()
+    tendon = name.endswith("_tendon")
+    mesh.materials.append(_principled("Sinew tendon" if tendon else "Sinew muscle",
+                                      TENDON_WHITE if tendon else MUSCLE_RED))
+    obj = bpy.data.objects.new(name, mesh)
+    obj.matrix_world = ct_obj.matrix_world
+    context.scene.collection.objects.link(obj)
+    return obj
+
+
+def add_fiber_curves(context, name, points_mm, tendon, ct_obj, width_mm):
+    """A curve object of a muscle's fibers that renders: every fiber a poly spline bevelled to
+    the fiber line's width, split where it turns tendon so that the tendon runs take the
+    white material (index 1) and the belly the red one (index 0)."""
+    curve = bpy.data.curves.new(name, "CURVE")
+    curve.dimensions = "3D"
+    curve.bevel_depth = 0.5 * width_mm  # object space: the CT's millimetres
+    curve.bevel_resolution = 1
+    curve.use_fill_caps = True
+    curve.materials.append(_principled("Sinew muscle", MUSCLE_RED))
+    curve.materials.append(_principled("Sinew tendon", TENDON_WHITE))
+    for fiber, flags in zip(points_mm, tendon):
+        # Runs of equal flags; neighbouring runs share their boundary vertex, so no gap opens.
+        cuts = np.flatnonzero(np.diff(flags)) + 1
+        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(fiber)]):
+            run = fiber[max(lo - 1, 0):hi]
+            if len(run) < 2:
+                continue
+            spline = curve.splines.new("POLY")
+            spline.points.add(len(run) - 1)
+            spline.points.foreach_set("co", np.c_[run, np.ones(len(run))].ravel())
+            spline.material_index = int(flags[lo])
+    obj = bpy.data.objects.new(name, curve)
+    obj.matrix_world = ct_obj.matrix_world
+    context.scene.collection.objects.link(obj)
+    return obj
+
+
+def add_exported_objects(context, ct_obj, outputs, session):
+    """The surfaces and fibers a session run exported (its report's `outputs`) as mesh and
+    curve objects: the surfaces read back from their PLY files, the fibers from fibers.json,
+    bevelled to the muscle volume's line width. Returns the new objects."""
+    added = []
+    scale = io.world_scale(session.get("output", {}).get("units", io.DEFAULT_UNITS))
+    for key, path in sorted(outputs.items()):
+        if key.startswith("muscles_surface_") and path.endswith(".ply"):
+            vertices, triangles = exports.read_ply_mesh(path)
+            name = os.path.splitext(os.path.basename(path))[0][len("muscle_"):]
+            added.append(add_surface_object(context, name, vertices / scale, triangles, ct_obj))
+    if "muscles_fibers_usda" in outputs:
+        vol = {**MUSCLE_VOLUME, **session.get("muscle_volume", {})}
+        width = vol["line_width_voxels"] * min(ct_obj.sinew_ct.spacing) / vol["upsample"]
+        for name, points, tendon in modeling.read_fibers_json(outputs["muscles_fibers"]):
+            added.append(add_fiber_curves(context, f"{name} fibers", points, tendon, ct_obj, width))
+    return added

@@ -1,0 +1,111 @@
+"""Exports read back by Blender's own OBJ and PLY importers, and File > Export > Sinew on a
+scene (issue 14). The phantom of conftest.small_ct: bone r < 4 mm, muscle 4..10 mm about
+(120, 215) mm, z 300..360; one muscle beside the bone."""
+import json
+import os
+
+import bpy
+import numpy as np
+import pyopenvdb
+import pytest
+from mathutils import Vector
+
+import sinew
+from sinew.session import run_session
+
+
+def _session(ct_path, units="mm"):
+    bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
+    muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
+                                                   [0.43, 1, 0, 0, 0.5], [0.44, 1, 0, 0, 0]]}
+    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]  # noqa: E731
+    return {
+        "sinew_session": 1, "volume": {"path": ct_path}, "transfer_function": "ct_muscle",
+        "regions": [{"id": 1, "name": "muscle", "color": [0.8, 0.2, 0.1]}, {"id": 2, "name": "bone"}],
+        "marks": [{"region": 2, "ray": {"origin": [120, 150, 330], "direction": [0, 1, 0]}, "transfer_function": bone_tf},
+                  {"region": 1, "ray": {"origin": [127, 150, 330], "direction": [0, 1, 0]}, "transfer_function": muscle_tf}],
+        "classification": {"fill_unseeded": True},
+        "muscles": [{"name": "m", "plane": {"origin": [127, 215, 330], "u": [0, 0, 1], "v": [1, 0, 0]},
+                     "strokes": [side(124.5), side(129.5)], "fiber_count": 30, "stations": 24}],
+        "output": {"dir": "out", "units": units, "export": ["meshes", "fibers", "label_map"]},
+    }
+
+
+def _grid_box(path, grid):
+    """The world box of a grid's active voxels (centres), and its voxel size: pyopenvdb's."""
+    g = pyopenvdb.read(str(path), grid)
+    lo, hi = g.evalActiveVoxelBoundingBox()
+    corners = np.array([g.transform.indexToWorld((x, y, z)) for x in (lo[0], hi[0])
+                        for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    return corners.min(axis=0), corners.max(axis=0), g.transform.voxelSize()[0]
+
+
+def _box(objects):
+    pts = np.array([o.matrix_world @ v.co for o in objects for v in o.data.vertices])
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+@pytest.mark.parametrize("units", ["mm", "m"])
+def test_blenders_importers_read_the_surfaces_where_the_muscle_grids_are(small_ct, tmp_path, units):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    report, *_ = run_session(_session(small_ct, units), str(tmp_path), log=lambda *_: None)
+    out = tmp_path / "out"
+    for grid, stem in (("muscle", "muscle_m"), ("tendon", "muscle_m_tendon")):
+        lo, hi, voxel = _grid_box(out / "muscles.vdb", grid)
+        for ext in ("obj", "ply"):
+            before = set(bpy.data.objects)
+            if ext == "obj":  # Sinew's files are Z-up in the CT's axes: no axis conversion
+                bpy.ops.wm.obj_import(filepath=str(out / f"{stem}.obj"), forward_axis="Y", up_axis="Z")
+            else:
+                bpy.ops.import_mesh.ply(filepath=str(out / f"{stem}.ply"))
+            new = [o for o in bpy.data.objects if o not in before]
+            assert len(new) == 1 and new[0].type == "MESH", (stem, ext)
+            assert len(new[0].data.polygons) > 100
+            blo, bhi = _box(new)
+            np.testing.assert_allclose(blo, lo, atol=1.01 * voxel, err_msg=f"{stem}.{ext}")
+            np.testing.assert_allclose(bhi, hi, atol=1.01 * voxel, err_msg=f"{stem}.{ext}")
+    # Fibers: one polyline per fiber, as loose edges. Blender 3.4's new OBJ importer keeps only
+    # a polyline's first edge; its legacy one reads them whole (docs/user-guide.md, Blender).
+    before = set(bpy.data.objects)
+    bpy.ops.import_scene.obj(filepath=str(out / "fibers.obj"), axis_forward="Y", axis_up="Z")
+    (fibers,) = [o for o in bpy.data.objects if o not in before]
+    assert len(fibers.data.vertices) == 30 * 24 and len(fibers.data.edges) == 30 * 23
+    assert report["outputs"]["label_map_nifti"].endswith("labels.nii.gz")
+
+
+def test_file_export_sinew_writes_every_export_and_adds_objects_that_render(addon, small_ct, tmp_path):
+    from sinew.blender.session_io import session_into_scene
+
+    ct = session_into_scene(bpy.context, _session(small_ct), str(tmp_path))
+    bpy.context.view_layer.objects.active = ct
+    folder = tmp_path / "export"
+    assert bpy.ops.sinew.export(directory=str(folder), units="m", add_objects=True) == {"FINISHED"}
+    names = set(os.listdir(folder))
+    assert {"ct.vdb", "labels.vdb", "muscles.vdb", "fibers.json", "muscle_m.obj", "muscle_m.ply",
+            "muscle_m_tendon.obj", "muscle_m_tendon.ply", "fibers.obj", "fibers.vtk", "fibers.usda",
+            "labels.nii.gz", "labels.seg.nrrd", "labels.ctbl"} <= names
+    assert json.loads((folder / "report.json").read_text())["sinew_session"] == 1
+    assert pyopenvdb.read(str(folder / "muscles.vdb"), "muscle").transform.voxelSize()[0] == pytest.approx(1e-3)
+    # The surfaces as mesh objects, in the scene where the muscle volume would be (metres).
+    surface = bpy.data.objects["m"]
+    lo, hi, _ = _grid_box(folder / "muscles.vdb", "muscle")  # metres: the scene's units
+    blo, bhi = _box([surface])
+    np.testing.assert_allclose(blo, lo, atol=1.01e-3)
+    np.testing.assert_allclose(bhi, hi, atol=1.01e-3)
+    assert bpy.data.objects["m_tendon"].active_material.name == "Sinew tendon"
+    # The fibers as a curve object that renders: bevelled, belly and tendon materials.
+    curves = bpy.data.objects["m fibers"]
+    assert curves.type == "CURVE" and not curves.hide_render and curves.data.bevel_depth > 0
+    assert {s.material_index for s in curves.data.splines} == {0, 1}
+    mesh = curves.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
+    assert len(mesh.polygons) > 1000  # the bevel gives the fibers a surface to render
+    # Within the muscle: the curve's points lie inside the surface's box.
+    pts = np.array([curves.matrix_world @ Vector(p.co[:3]) for s in curves.data.splines for p in s.points])
+    assert (pts.min(axis=0) >= blo - 1e-4).all() and (pts.max(axis=0) <= bhi + 1e-4).all()
+
+
+def test_export_reports_what_the_scene_cannot_give(addon, small_ct, tmp_path):
+    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_muscle")
+    assert bpy.ops.sinew.export(directory=str(tmp_path / "e")) == {"FINISHED"}  # VDB only, with a warning
+    assert sorted(os.listdir(tmp_path / "e")) == ["ct.vdb", "report.json"]
+    assert sinew.read_vdb(str(tmp_path / "e" / "ct.vdb")).value_range[1] == 1200
