@@ -227,21 +227,20 @@ def _quaternion(A):
         qfac = -1.0
     if not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
         return None
-    a = 0.5 * np.sqrt(max(1.0 + np.trace(R), 0.0))
-    if a > 0.1:
-        b, c, d = (R[2, 1] - R[1, 2]) / (4 * a), (R[0, 2] - R[2, 0]) / (4 * a), (R[1, 0] - R[0, 1]) / (4 * a)
-    else:  # near 180 degrees: from the largest diagonal term (nifti_mat44_to_quatern)
-        xd, yd, zd = (np.sqrt(max(1.0 + s, 0.0)) for s in (R[0, 0] - R[1, 1] - R[2, 2],
-                                                          R[1, 1] - R[0, 0] - R[2, 2],
-                                                          R[2, 2] - R[0, 0] - R[1, 1]))
-        if xd > 1.0:
-            b, c, d, a = 0.5 * xd, (R[0, 1] + R[1, 0]) / (2 * xd), (R[0, 2] + R[2, 0]) / (2 * xd), (R[2, 1] - R[1, 2]) / (2 * xd)
-        elif yd > 1.0:
-            c, b, d, a = 0.5 * yd, (R[0, 1] + R[1, 0]) / (2 * yd), (R[1, 2] + R[2, 1]) / (2 * yd), (R[0, 2] - R[2, 0]) / (2 * yd)
-        else:
-            d, b, c, a = 0.5 * zd, (R[0, 2] + R[2, 0]) / (2 * zd), (R[1, 2] + R[2, 1]) / (2 * zd), (R[1, 0] - R[0, 1]) / (2 * zd)
-        if a < 0:
-            b, c, d = -b, -c, -d
+    # Shepperd's method: from the largest of the trace and the diagonal, stable at any angle.
+    k = int(np.argmax([np.trace(R), R[0, 0], R[1, 1], R[2, 2]]))
+    if k == 0:
+        a = 0.5 * np.sqrt(1.0 + np.trace(R))
+        q = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4 * a)
+    else:
+        i, j, m = k - 1, k % 3, (k + 1) % 3
+        q = np.zeros(3)
+        q[i] = 0.5 * np.sqrt(1.0 + 2 * R[i, i] - np.trace(R))
+        q[j], q[m] = (R[j, i] + R[i, j]) / (4 * q[i]), (R[m, i] + R[i, m]) / (4 * q[i])
+        a = (R[m, j] - R[j, m]) / (4 * q[i])
+        if a < 0:  # NIfTI keeps a >= 0
+            q = -q
+    b, c, d = q
     return b, c, d, qfac, spacing
 
 

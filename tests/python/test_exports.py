@@ -131,6 +131,7 @@ def test_nifti_label_map_has_the_cts_affine_and_its_labels(runs):
     for units, (out, ras, report) in runs.items():
         img = nibabel.load(str(out / "labels.nii.gz"))
         np.testing.assert_allclose(img.affine, ras, atol=1e-5)
+        np.testing.assert_allclose(img.get_qform(), ras, atol=1e-5)  # for readers that prefer the qform
         assert img.header.get_intent()[0] == "label" and img.get_data_dtype() == np.uint8
         labels = np.asarray(img.dataobj)  # (x, y, z)
         counts = {r: int((labels == i).sum()) for r, i in ((r, v["id"]) for r, v in
