@@ -48,3 +48,33 @@ TEST(Vdb, BadFilesRaiseFileErrors) {
   write_vdb(dir + "/a.vdb", {{"ct", &v, 0.0f}});
   EXPECT_THROW(read_vdb(dir + "/a.vdb", "nope"), FileError);
 }
+
+TEST(Vdb, GridKindsSetTypeAndClassAndTheWorldScaleTheTransform) {
+  const auto dir = sinew::test::scratch_dir();
+  Volume labels({4, 4, 4}, 0.0f), density({4, 4, 4}, 0.0f);
+  labels.index_to_world(0, 3) = 100.0;
+  density.index_to_world = labels.index_to_world;
+  labels.values[labels.index(1, 2, 3)] = 2.9999f;  // ids held as floats are rounded
+  density.values[density.index(1, 2, 3)] = 0.5f;
+  write_vdb(dir + "/k.vdb", {{"label", &labels, 0.0f, GridKind::Label}, {"density", &density, 0.0f, GridKind::Fog},
+                             {"ct", &density, 0.0f}}, {}, 0.001);
+  openvdb::initialize();
+  openvdb::io::File f(dir + "/k.vdb");
+  f.open();
+  auto label = openvdb::gridPtrCast<openvdb::Int32Grid>(f.readGrid("label"));
+  ASSERT_TRUE(label);
+  EXPECT_EQ(label->tree().getValue(openvdb::Coord(1, 2, 3)), 3);
+  EXPECT_EQ(label->activeVoxelCount(), 1u);
+  EXPECT_EQ(f.readGrid("density")->getGridClass(), openvdb::GRID_FOG_VOLUME);
+  EXPECT_EQ(label->getGridClass(), openvdb::GRID_UNKNOWN);
+  EXPECT_TRUE(f.readGrid("ct")->getMetadata<openvdb::StringMetadata>(openvdb::GridBase::META_GRID_CLASS));
+  const auto w = label->indexToWorld(openvdb::Vec3d(1, 2, 3));  // metres
+  EXPECT_NEAR(w.x(), 0.101, 1e-12);
+  EXPECT_NEAR(w.z(), 0.003, 1e-12);
+  f.close();
+  // A named Int32 grid reads back as float ids.
+  const Volume back = read_vdb(dir + "/k.vdb", "label");
+  EXPECT_EQ(back.at(0, 0, 0), 3.0f);
+  EXPECT_NEAR(back.index_to_world(0, 0), 0.001, 1e-15);
+  EXPECT_THROW(write_vdb(dir + "/bad.vdb", {{"ct", &density, 0.0f}}, {}, 0.0), Error);
+}
