@@ -9,8 +9,8 @@ by the stages themselves; this module checks what the file alone can tell.
 
 from .errors import SessionError, SpecError
 from .exports import KINDS as EXPORT_KINDS
-from .io import WORLD_SCALE
 from .fields import boolean, integer, mapping, number, points, sequence, string, vec3
+from .io import WORLD_SCALE
 from .transfer import resolve_spec
 
 SCHEMA_VERSION = 1
