@@ -49,7 +49,8 @@ def run(session_path, log=print):
     if "muscles_vdb" in report["outputs"]:
         upsample = session.get("muscle_volume", {}).get("upsample", 1)
         muscles = muscle_object.add_muscle_object(bpy.context, report["outputs"]["muscles_vdb"],
-                                                  min(volume.spacing) / upsample)
+                                                  min(volume.spacing) / upsample,
+                                                  units=session.get("output", {}).get("units", io.DEFAULT_UNITS))
         # Bone from the CT for context around the muscles, seen from behind unless the
         # session names a camera (the calf muscles are posterior).
         materials.set_transfer_function(obj.active_material, resolve_spec("ct_bone"))
@@ -59,6 +60,10 @@ def run(session_path, log=print):
         scene.camera = camera
         materials.set_transfer_function(obj.active_material, tf_spec)
         muscles.data.filepath = bpy.path.relpath(muscles.data.filepath)
+        # The exported surfaces and fibers join the saved scene (after the renders, which show
+        # the volume).
+        for o in muscle_object.add_exported_objects(bpy.context, obj, report["outputs"], session):
+            o.hide_render = True
     obj.data.filepath = bpy.path.relpath(obj.data.filepath)
     bpy.ops.wm.save_mainfile()
     report["outputs"]["blend"] = blend
