@@ -18,11 +18,19 @@
 #include <Eigen/LU>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <optional>
 #include <set>
 #include <stdexcept>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace sinew {
 
@@ -109,6 +117,13 @@ std::optional<Slice> read_slice_header(const std::string& file) {
   if (!ds.FindDataElement(gdcm::Tag(0x0028, 0x0010)) || !ds.FindDataElement(gdcm::Tag(0x0028, 0x0011)))
     return std::nullopt;  // DICOMDIR, structured reports and other non-images
   check_pixel_module_shorts(file, ds);
+  // GDCM's decoder asserts SamplesPerPixel <= 4 (in the library, so in every build): refuse
+  // any but grayscale here, before it reads the image.
+  gdcm::Attribute<0x0028, 0x0002> samples{1};
+  samples.SetFromDataSet(ds);
+  if (samples.GetValue() != 1)
+    throw FileError(file, "colour DICOM images are not supported (SamplesPerPixel " +
+                              std::to_string(samples.GetValue()) + ")");
   Slice s;
   s.file = file;
   gdcm::Attribute<0x0028, 0x0010> rows;
@@ -223,6 +238,63 @@ ValueType decode_pixels(const Slice& s, float* out) {
 
 std::string short_name(const std::string& file) { return fs::path(file).filename().string(); }
 
+// GDCM asserts on many malformed images deep inside its decoder, in the library itself (so in
+// every build), and an assert aborts the whole process: Python, the CLI, Blender. No check
+// beforehand reaches them all, so the pixels are decoded in a child process into memory shared
+// with it; a child that dies ends in a FileError naming the file it was decoding.
+ValueType decode_series_in_child(const std::vector<Slice>& slices, std::size_t per_file, float* out) {
+  struct Report {
+    int status = -1;  // 0: decoded, 1: error with a message; stays -1 when the child dies
+    std::size_t slice = 0;
+    ValueType type = ValueType::Float32;
+    char message[2048] = {};
+  };
+  const std::size_t bytes = slices.size() * per_file * sizeof(float);
+  void* mem = mmap(nullptr, sizeof(Report) + bytes, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  if (mem == MAP_FAILED) throw FileError(slices.front().file, "not enough memory to decode the DICOM pixel data");
+  struct Unmap {
+    void* p;
+    std::size_t n;
+    ~Unmap() { munmap(p, n); }
+  } unmap{mem, sizeof(Report) + bytes};
+  auto* report = new (mem) Report;
+  auto* values = reinterpret_cast<float*>(static_cast<char*>(mem) + sizeof(Report));
+  const pid_t pid = fork();
+  if (pid < 0) throw FileError(slices.front().file, "cannot start the DICOM decoder process");
+  if (pid == 0) {  // the child: decode, report, and leave without running any exit handler
+    // It speaks through its report only: GDCM's assert message is no message for the user.
+    if (const int null = open("/dev/null", O_WRONLY); null >= 0) dup2(null, STDERR_FILENO);
+    try {
+      for (std::size_t k = 0; k < slices.size(); ++k) {
+        report->slice = k;
+        report->type = decode_pixels(slices[k], values + k * per_file);
+      }
+      report->status = 0;
+    } catch (const FileError& e) {
+      const std::string prefix = printable(e.path()) + ": ", what = e.what();
+      std::snprintf(report->message, sizeof report->message, "%s",
+                    what.compare(0, prefix.size(), prefix) == 0 ? what.c_str() + prefix.size() : what.c_str());
+      report->status = 1;
+    } catch (const std::exception& e) {  // gdcm::Exception and the like
+      std::snprintf(report->message, sizeof report->message, "cannot read the DICOM data: %s", e.what());
+      report->status = 1;
+    } catch (...) {  // GDCM also throws bare strings
+      std::snprintf(report->message, sizeof report->message, "cannot read the DICOM data (corrupt file)");
+      report->status = 1;
+    }
+    _exit(0);
+  }
+  int wstatus = 0;
+  while (waitpid(pid, &wstatus, 0) < 0 && errno == EINTR) {
+  }  // (ECHILD where SIGCHLD is ignored: the report still tells)
+  const std::string& file = slices[std::min(report->slice, slices.size() - 1)].file;
+  if (report->status == 1) throw FileError(file, report->message);
+  if (report->status != 0)
+    throw FileError(file, "the DICOM decoder (GDCM) failed on this image (corrupt or unsupported pixel data)");
+  std::memcpy(out, values, bytes);
+  return report->type;
+}
+
 Volume read_dicom_series_unguarded(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw FileError(path, "file not found");
@@ -304,11 +376,11 @@ Volume read_dicom_series_unguarded(const std::string& path) {
   vol.source = path;
   vol.space = "LPS";
   const std::size_t per_file = static_cast<std::size_t>(first.columns * first.rows * first.frames);
-  // The volume, and one file's decoded samples (at most 8 bytes each) while it is converted.
-  check_volume_memory(path, vol.dims, static_cast<std::int64_t>(per_file) * 8);
+  // The volume twice (the decoder's shared copy), and one file's decoded samples (at most 8
+  // bytes each) while it is converted.
+  check_volume_memory(path, vol.dims, static_cast<std::int64_t>(vol.voxel_count() * 4 + per_file * 8));
   vol.values.resize(vol.voxel_count());
-  for (std::size_t k = 0; k < slices.size(); ++k)
-    vol.original_type = decode_pixels(slices[k], vol.values.data() + k * per_file);
+  vol.original_type = decode_series_in_child(slices, per_file, vol.values.data());
   return vol;
 }
 

@@ -247,13 +247,14 @@ TEST(HostileDicom, CutAndCorruptedRealFilesEndInFileErrors) {
   }
 }
 
-// The fuzzer's finding: an image pixel attribute of the wrong VR or length made GDCM's
-// Attribute assert (a series folder reads each file's header the same way).
+// The fuzzer's findings: an image pixel attribute of the wrong VR or length made GDCM's
+// Attribute assert, and so did a SamplesPerPixel above 4 in GDCM's decoder (a series folder
+// reads each file's header the same way).
 TEST(HostileDicom, PixelAttributesOfTheWrongKindEndInFileErrors) {
   const auto dir = scratch_dir();
   const std::string sound = image_elements();
   std::vector<std::pair<std::string, std::string>> inputs;
-  for (const auto [e, value] : std::vector<std::pair<unsigned, unsigned>>{
+  for (const auto& [e, value] : std::vector<std::pair<unsigned, unsigned>>{
            {0x0002, 1}, {0x0010, 2}, {0x0011, 2}, {0x0100, 16}, {0x0101, 16}, {0x0103, 1}}) {
     const std::string good = el(0x0028, e, "US", le16(value));
     const std::size_t at = sound.find(good);
@@ -270,5 +271,31 @@ TEST(HostileDicom, PixelAttributesOfTheWrongKindEndInFileErrors) {
       inputs.push_back({"(0028," + std::to_string(e) + ") as " + what, part10(b + pixels())});
     }
   }
+  // A second finding: GDCM's decoder (the library itself) asserts SamplesPerPixel <= 4.
+  const std::string one_sample = el(0x0028, 0x0002, "US", le16(1));
+  for (unsigned spp : {0u, 2u, 3u, 5u, 0xffffu}) {
+    std::string b = sound;
+    b.replace(sound.find(one_sample), one_sample.size(), el(0x0028, 0x0002, "US", le16(spp)));
+    inputs.push_back({"SamplesPerPixel " + std::to_string(spp), part10(b + pixels())});
+  }
   expect_all_refused(inputs, dir);
+}
+
+// GDCM's decoder asserts, in the library, on a RecognitionCode (0008,0010) other than ACR-NEMA's
+// (and on much else no check beforehand reaches): the pixels are decoded in a child process,
+// and its abort is a FileError naming the file, in this process.
+TEST(HostileDicom, AnAbortInGdcmsDecoderIsAFileError) {
+  const auto dir = scratch_dir();
+  const std::string file = dir + "/recognition.dcm";
+  write_bytes(file, part10(el(0x0008, 0x0010, "SH", "NOT-ACR ") + image_elements() + pixels()));
+  try {
+    read_dicom_series(file);
+    ADD_FAILURE() << "read";
+  } catch (const FileError& e) {
+    EXPECT_EQ(std::string(e.what()), file + ": the DICOM decoder (GDCM) failed on this image (corrupt or "
+                                            "unsupported pixel data)");
+  }
+  // The same decoder still reads the sound file, and a series folder, in the child.
+  write_bytes(dir + "/ok.dcm", part10(image_elements() + pixels()));
+  EXPECT_EQ(read_dicom_series(dir + "/ok.dcm").values[2], 3.0f);
 }

@@ -241,5 +241,39 @@ def _nifti_truncated(folder):
 CASES["nifti: truncated"] = (_nifti_truncated, r"ct\.nii: .*truncated")
 
 
+def _dicom_element(group, element, vr, value):
+    """One explicit VR little endian element."""
+    import struct
+    if len(value) % 2:
+        value += b" "
+    head = struct.pack("<HH", group, element) + vr.encode()
+    wide = vr in ("OB", "OW", "SQ", "UN", "UT")
+    return head + (struct.pack("<HI", 0, len(value)) if wide else struct.pack("<H", len(value))) + value
+
+
+def _dicom(before_image=b"", bits_allocated=None):
+    """A 4 x 4 16-bit CT slice (Part 10, explicit VR little endian), `before_image` put first."""
+    import struct
+    e = _dicom_element
+    us = lambda v: struct.pack("<H", v)  # noqa: E731
+    meta = e(2, 1, "OB", b"\0\1") + e(2, 0x10, "UI", b"1.2.840.10008.1.2.1\0")
+
+    def make(folder):
+        ds = (before_image + e(8, 0x60, "CS", b"CT") + e(0x20, 0x32, "DS", b"0\\0\\0") +
+              e(0x28, 2, "US", us(1)) + e(0x28, 0x10, "US", us(4)) + e(0x28, 0x11, "US", us(4)) +
+              (bits_allocated or e(0x28, 0x100, "US", us(16))) + e(0x28, 0x101, "US", us(16)) +
+              e(0x28, 0x103, "US", us(1)) + e(0x7fe0, 0x10, "OW", bytes(32)))
+        write(folder, "ct.dcm", b"\0" * 128 + b"DICM" + meta + ds)
+        return session(folder, ct="ct.dcm")
+    return make
+
+
+# GDCM asserts on both (issue 10, item 3, and the fuzzer's findings): a FileError, no abort.
+CASES["dicom: BitsAllocated of another VR"] = (_dicom(bits_allocated=_dicom_element(0x28, 0x100, "DS", b"16")),
+                                               r"ct\.dcm: corrupt DICOM file: BitsAllocated is not one unsigned 16-bit value")
+CASES["dicom: GDCM's decoder aborts"] = (_dicom(_dicom_element(8, 0x10, "SH", b"NOT-ACR")),
+                                         r"ct\.dcm: the DICOM decoder \(GDCM\) failed on this image")
+
+
 def matches(message, words):
     return re.search(words, message) is not None
