@@ -42,7 +42,7 @@ def _valid_files(folder):
     hu = np.frombuffer(data, "<i2").astype(np.float32).reshape(B.DIMS[::-1])
     vol = sinew.Volume(hu, np.diag([0.5, 0.5, 2.0, 1.0]), "HU")
     files["vdb"] = os.path.join(folder, "v.vdb")
-    sinew.write_vdb(files["vdb"], [("ct", vol, -1000.0, False)], {"source": "test"})
+    sinew.write_vdb(files["vdb"], [("ct", vol, -1000.0, "scalar")], {"source": "test"})
     dicom = os.path.join(SHARED_DATA, "vhf_lower_limb", "dicom_sample")
     if os.path.isdir(dicom):
         first = sorted(os.listdir(dicom))[0]
