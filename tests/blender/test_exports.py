@@ -3,6 +3,7 @@ scene (issue 14). The phantom of conftest.small_ct: bone r < 4 mm, muscle 4..10 
 (120, 215) mm, z 300..360; one muscle beside the bone."""
 import json
 import os
+import sys
 
 import bpy
 import numpy as np
@@ -12,6 +13,9 @@ from mathutils import Vector
 
 import sinew
 from sinew.session import run_session
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python"))
+from vdb_boxes import grid_box  # noqa: E402
 
 
 def _session(ct_path, units="mm"):
@@ -31,15 +35,6 @@ def _session(ct_path, units="mm"):
     }
 
 
-def _grid_box(path, grid):
-    """The world box of a grid's active voxels (centres), and its voxel size: pyopenvdb's."""
-    g = pyopenvdb.read(str(path), grid)
-    lo, hi = g.evalActiveVoxelBoundingBox()
-    corners = np.array([g.transform.indexToWorld((x, y, z)) for x in (lo[0], hi[0])
-                        for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    return corners.min(axis=0), corners.max(axis=0), g.transform.voxelSize()[0]
-
-
 def _box(objects):
     pts = np.array([o.matrix_world @ v.co for o in objects for v in o.data.vertices])
     return pts.min(axis=0), pts.max(axis=0)
@@ -51,7 +46,7 @@ def test_blenders_importers_read_the_surfaces_where_the_muscle_grids_are(small_c
     report, *_ = run_session(_session(small_ct, units), str(tmp_path), log=lambda *_: None)
     out = tmp_path / "out"
     for grid, stem in (("muscle", "muscle_m"), ("tendon", "muscle_m_tendon")):
-        lo, hi, voxel = _grid_box(out / "muscles.vdb", grid)
+        lo, hi, voxel = grid_box(out / "muscles.vdb", grid)
         for ext in ("obj", "ply"):
             before = set(bpy.data.objects)
             if ext == "obj":  # Sinew's files are Z-up in the CT's axes: no axis conversion
@@ -88,7 +83,7 @@ def test_file_export_sinew_writes_every_export_and_adds_objects_that_render(addo
     assert pyopenvdb.read(str(folder / "muscles.vdb"), "muscle").transform.voxelSize()[0] == pytest.approx(1e-3)
     # The surfaces as mesh objects, in the scene where the muscle volume would be (metres).
     surface = bpy.data.objects["m"]
-    lo, hi, _ = _grid_box(folder / "muscles.vdb", "muscle")  # metres: the scene's units
+    lo, hi, _ = grid_box(folder / "muscles.vdb", "muscle")  # metres: the scene's units
     blo, bhi = _box([surface])
     np.testing.assert_allclose(blo, lo, atol=1.01e-3)
     np.testing.assert_allclose(bhi, hi, atol=1.01e-3)

@@ -24,6 +24,7 @@ import sinew
 from sinew.errors import SessionError
 from sinew.schema import check_session
 from sinew.session import run_session
+from vdb_boxes import grid_box
 
 KINDS = ["meshes", "fibers", "label_map"]
 
@@ -198,14 +199,6 @@ def _signed_volume(points, triangles):
     return np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0
 
 
-def _grid_box(path, grid):
-    g = pyopenvdb.read(str(path), grid)
-    lo, hi = g.evalActiveVoxelBoundingBox()
-    corners = np.array([g.transform.indexToWorld((x, y, z)) for x in (lo[0], hi[0])
-                        for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    return corners.min(axis=0), corners.max(axis=0), g.transform.voxelSize()[0]
-
-
 def test_muscle_surfaces_are_closed_manifold_and_fill_the_muscle_grids(runs):
     for units, (out, _, _) in runs.items():
         for grid, stem in (("muscle", "muscle_soleus_medial"), ("tendon", "muscle_soleus_medial_tendon")):
@@ -216,7 +209,7 @@ def test_muscle_surfaces_are_closed_manifold_and_fill_the_muscle_grids(runs):
             np.testing.assert_array_equal(obj.cells_dict["triangle"], tri)
             _closed_manifold(tri)
             assert _signed_volume(ply.points, tri) > 0  # faces point outwards
-            lo, hi, voxel = _grid_box(out / "muscles.vdb", grid)
+            lo, hi, voxel = grid_box(out / "muscles.vdb", grid)
             np.testing.assert_allclose(ply.points.min(axis=0), lo, atol=voxel * 1.01)
             np.testing.assert_allclose(ply.points.max(axis=0), hi, atol=voxel * 1.01)
     # Metres are millimetres scaled.
