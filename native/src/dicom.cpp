@@ -387,23 +387,9 @@ Volume read_dicom_series_unguarded(const std::string& path) {
 }  // namespace
 
 Volume read_dicom_series(const std::string& path) {
-  // Every GDCM failure becomes a FileError here; its own console chatter only confuses.
+  // Every GDCM failure becomes a FileError (guard_reader); its own console chatter only confuses.
   [[maybe_unused]] static const bool quiet = (gdcm::Trace::WarningOff(), gdcm::Trace::ErrorOff(), true);
-  return guard_memory(path, [&] {
-    try {
-      return read_dicom_series_unguarded(path);
-    } catch (const Error&) {
-      throw;
-    } catch (const std::bad_alloc&) {
-      throw;
-    } catch (const std::length_error&) {
-      throw;
-    } catch (const std::exception& e) {  // gdcm::Exception and the like
-      throw FileError(path, std::string("cannot read the DICOM data: ") + e.what());
-    } catch (...) {  // GDCM also throws bare strings
-      throw FileError(path, "cannot read the DICOM data (corrupt file)");
-    }
-  });
+  return guard_reader(path, [&] { return read_dicom_series_unguarded(path); }, "cannot read the DICOM data");
 }
 
 }  // namespace sinew

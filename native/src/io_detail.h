@@ -64,16 +64,25 @@ class CheckedFileBuf : public std::streambuf {
   std::vector<char> buffer_;
 };
 
-// Runs a reader and turns running out of memory into a FileError naming `path`, so that a
-// process with limited memory gets a clear message instead of MemoryError or an abort.
+// Runs a reader: sinew's errors pass; running out of memory, and any other exception (the
+// libraries' own, GDCM's bare strings), become a FileError naming `path`, so that Python gets
+// a clear message instead of MemoryError, a RuntimeError or an abort. `failure` says what
+// failed ("not a readable VDB file").
 template <class Read>
-auto guard_memory(const std::string& path, Read&& read) -> decltype(read()) {
+auto guard_reader(const std::string& path, Read&& read, const std::string& failure = "cannot read the file")
+    -> decltype(read()) {
   try {
     return read();
+  } catch (const Error&) {
+    throw;
   } catch (const std::bad_alloc&) {
     throw FileError(path, "not enough memory to read the file");
   } catch (const std::length_error&) {
     throw FileError(path, "not enough memory to read the file (a size in it is too large)");
+  } catch (const std::exception& e) {
+    throw FileError(path, failure + ": " + e.what());
+  } catch (...) {
+    throw FileError(path, failure + " (corrupt file)");
   }
 }
 

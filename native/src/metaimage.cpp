@@ -219,7 +219,7 @@ Volume read_metaimage_file(const std::string& path) {
 }  // namespace
 
 Volume read_metaimage(const std::string& path) {
-  return guard_memory(path, [&] { return read_metaimage_file(path); });
+  return guard_reader(path, [&] { return read_metaimage_file(path); });
 }
 
 }  // namespace sinew

@@ -228,7 +228,7 @@ Volume read_nifti_file(const std::string& path) {
 }  // namespace
 
 Volume read_nifti(const std::string& path) {
-  return guard_memory(path, [&] { return read_nifti_file(path); });
+  return guard_reader(path, [&] { return read_nifti_file(path); });
 }
 
 }  // namespace sinew

@@ -430,7 +430,7 @@ Volume read_nrrd_file(const std::string& path) {
 }  // namespace
 
 Volume read_nrrd(const std::string& path) {
-  return guard_memory(path, [&] { return read_nrrd_file(path); });
+  return guard_reader(path, [&] { return read_nrrd_file(path); });
 }
 
 void write_nrrd(const std::string& path, const Volume& vol) {

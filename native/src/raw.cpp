@@ -9,7 +9,7 @@
 namespace sinew {
 
 Volume read_raw(const std::string& path, const RawLayout& layout) {
-  return detail::guard_memory(path, [&] {
+  return detail::guard_reader(path, [&] {
     Volume vol;
     vol.dims = layout.dims;
     check_dims(path, vol.dims);

@@ -176,7 +176,7 @@ Volume read_slc_file(const std::string& path) {
 }  // namespace
 
 Volume read_slc(const std::string& path) {
-  return guard_memory(path, [&] { return read_slc_file(path); });
+  return guard_reader(path, [&] { return read_slc_file(path); });
 }
 
 }  // namespace sinew

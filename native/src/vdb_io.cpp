@@ -196,19 +196,8 @@ Volume read_vdb_checked(const std::string& path, const std::string& grid_name) {
 }  // namespace
 
 Volume read_vdb(const std::string& path, const std::string& grid_name) {
-  return detail::guard_memory(path, [&] {
-    try {
-      return read_vdb_checked(path, grid_name);
-    } catch (const Error&) {
-      throw;
-    } catch (const std::bad_alloc&) {
-      throw;
-    } catch (const std::length_error&) {
-      throw;
-    } catch (const std::exception& e) {  // std::ios_base::failure, boost's, TBB's
-      throw FileError(path, std::string("not a readable VDB file: ") + e.what());
-    }
-  });
+  // std::ios_base::failure, boost's and TBB's exceptions become FileErrors (guard_reader).
+  return detail::guard_reader(path, [&] { return read_vdb_checked(path, grid_name); }, "not a readable VDB file");
 }
 
 }  // namespace sinew

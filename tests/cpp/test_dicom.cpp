@@ -19,12 +19,6 @@ namespace {
 const std::string kTotalSeg = "totalseg_abdomen/example_ct_dicom";
 const std::string kVhfSample = "vhf_lower_limb/dicom_sample";
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::vector<std::string> files_in(const std::string& dir) {
   std::vector<std::string> out;

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include <sys/resource.h>
@@ -43,6 +44,13 @@ inline void limit_address_space(std::size_t bytes) {
   if (kAddressSanitizer) return;
   const rlimit rl{bytes, bytes};
   setrlimit(RLIMIT_AS, &rl);
+}
+
+inline std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
 }
 
 inline std::string shared_data(const std::string& rel) { return std::string(SINEW_SHARED_DATA) + "/" + rel; }

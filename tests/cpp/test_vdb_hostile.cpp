@@ -24,12 +24,6 @@ using namespace sinew::test;
 
 namespace {
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // A small real VDB: two float grids (one sparse, one with many leaves) and metadata.
 std::string real_vdb(const std::string& dir) {
