@@ -48,6 +48,7 @@ from ._native import (  # noqa: E402,F401  (re-exported API)
     read_volume,
     region_context,
     region_merging,
+    region_partition,
     sample_plane,
     sample_ray,
     upsampled_space,

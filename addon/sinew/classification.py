@@ -82,8 +82,11 @@ def mark_anchor(volume, mark, transfer_function):
     return _index_point_to_world(volume, np.array([i, j, k], dtype=float))
 
 
-def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=None):
-    """Classify `volume` from marks; returns ((z, y, x) uint8 labels, report dict).
+def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=None, with_confidence=False):
+    """Classify `volume` from marks; returns ((z, y, x) uint8 labels, report dict), or with
+    `with_confidence` (labels, confidence, report): confidence (z, y, x) uint8, 255 times the
+    winning class probability of each voxel (method region_graph; seeded_merging: 255 where
+    labeled, 0 where not).
 
     transfer_function: the native TransferFunction of marks without their own.
     regions: [{"id", "name", ...}]; marks: session-file marks (DESIGN section 9), each
@@ -126,7 +129,9 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
     labels, rep = native.run()
     t_done = time.perf_counter()
 
+    confidence = rep.pop("confidence")
     report = {
+        "method": p["method"],
         "mode": p["mode"],
         "parameters": p,
         "marks": summaries,
@@ -136,6 +141,8 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
         "dense_graph": rep["dense_graph"],
         "graph_edges": rep["graph_edges"],
         "srm_regions": rep["srm_regions"],
+        "boundary_regions": rep["boundary_regions"],
+        "value_range": list(rep["value_range"]),
         "unclassified_voxels": rep["unclassified_voxels"],
         "regions": {
             names[i]: {"id": i,
@@ -151,7 +158,7 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
             "total": t_done - t_start,
         },
     }
-    return labels, report
+    return (labels, confidence, report) if with_confidence else (labels, report)
 
 
 def label_volume(labels, like):

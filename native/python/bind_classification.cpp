@@ -37,6 +37,16 @@ HarmonicParams::Mode parse_mode(const std::string& m) {
   throw Error("classification mode must be 'multiclass' or 'paper', got '" + m + "'");
 }
 
+ClassificationMethod parse_method(const std::string& m) {
+  if (m == "region_graph") return ClassificationMethod::RegionGraph;
+  if (m == "seeded_merging") return ClassificationMethod::SeededMerging;
+  throw Error("classification method must be 'region_graph' or 'seeded_merging' (the paper's), got '" + m + "'");
+}
+
+const char* method_name(ClassificationMethod m) {
+  return m == ClassificationMethod::RegionGraph ? "region_graph" : "seeded_merging";
+}
+
 // Keyword parameters (the session file's "classification" names) onto the C++ structs.
 void configure(ClassificationParams& p, const py::kwargs& kw) {
   for (const auto& item : kw) {
@@ -44,7 +54,13 @@ void configure(ClassificationParams& p, const py::kwargs& kw) {
     const py::handle v = item.second;
     auto& h = p.harmonic;
     auto& s = p.sampling;
-    if (k == "mode") h.mode = parse_mode(v.cast<std::string>());
+    if (k == "method") p.method = parse_method(v.cast<std::string>());
+    else if (k == "mode") h.mode = parse_mode(v.cast<std::string>());
+    else if (k == "visible_share") p.visible_share = v.cast<float>();
+    else if (k == "brush_tolerance") p.brush_tolerance = v.cast<float>();
+    else if (k == "partition_q") p.partition_q = v.cast<double>();
+    else if (k == "walk_beta") p.random_walk.beta = v.cast<double>();
+    else if (k == "walk_prior") p.random_walk.prior = v.cast<double>();
     else if (k == "sigma") h.sigma = v.cast<double>();
     else if (k == "theta") h.theta = v.cast<double>();
     else if (k == "margin") h.margin = v.cast<double>();
@@ -95,6 +111,7 @@ void bind_classification(py::module_& m) {
         [] {
           const ClassificationParams p;
           py::dict d;
+          d["method"] = method_name(p.method);
           d["mode"] = mode_name(p.harmonic.mode);
           d["theta"] = p.harmonic.theta;
           d["sigma"] = p.harmonic.sigma;
@@ -102,6 +119,11 @@ void bind_classification(py::module_& m) {
           d["srm_coarse_q"] = p.coarse_q;
           d["fill_unseeded"] = p.merging.fill_unseeded;
           d["brush_radius_px"] = p.brush_radius_px;
+          d["visible_share"] = p.visible_share;
+          d["brush_tolerance"] = p.brush_tolerance;
+          d["partition_q"] = p.partition_q;
+          d["walk_beta"] = p.random_walk.beta;
+          d["walk_prior"] = p.random_walk.prior;
           return d;
         },
         "The session's `classification` defaults, from the native parameter structs (their one source).");
@@ -132,7 +154,7 @@ void bind_classification(py::module_& m) {
         py::arg("volume"), py::arg("origins"), py::arg("directions"));
   m.def("sample_ray",
         [](const Volume& v, const TransferFunction& tf, Eigen::Vector3d origin, Eigen::Vector3d direction,
-           double step) {
+           double step, float visible_share) {
           RaySamplingParams p;
           p.step = step;
           const RayResult r = sample_ray(v, tf, {origin, direction}, p);
@@ -141,14 +163,20 @@ void bind_classification(py::module_& m) {
           out["observed"] = r.observed;
           std::vector<std::int64_t> voxels;
           std::vector<int> groups;
-          for (const auto& s : r.samples) voxels.push_back(s.voxel), groups.push_back(s.group);
+          std::vector<float> weights;
+          for (const auto& s : r.samples)
+            voxels.push_back(s.voxel), groups.push_back(s.group), weights.push_back(s.weight);
           out["voxels"] = voxels;
           out["groups"] = groups;
+          out["weights"] = weights;
           out["representatives"] = r.representatives;
+          out["visible"] = visible_samples(r, visible_share);
           return out;
         },
         py::arg("volume"), py::arg("transfer_function"), py::arg("origin"), py::arg("direction"),
-        py::arg("step") = 0.5, "One world ray through the volume: composite and visible samples.");
+        py::arg("step") = 0.5, py::arg("visible_share") = ClassificationParams{}.visible_share,
+        "One world ray through the volume: composite, samples (voxels, colour groups, compositing "
+        "weights), the paper's representatives and the visible samples (what a click labels).");
   m.def("harmonic_classify",
         [](const Eigen::MatrixXd& XL, const std::vector<int>& ids, const Eigen::MatrixXd& XU, const py::kwargs& kw) {
           ClassificationParams p;
@@ -191,6 +219,24 @@ void bind_classification(py::module_& m) {
         py::arg("fill_unseeded") = false, py::arg("value_range") = std::array<float, 2>{0, 0},
         "Seeded statistical region merging: a (z, y, x) uint8 label array.");
 
+  m.def("region_partition",
+        [](const Volume& v, double q, std::array<float, 2> value_range) {
+          std::pair<VoxelVector<std::int32_t>, std::size_t> r;
+          {
+            py::gil_scoped_release release;
+            const RegionMerging rm(v, value_range[0], value_range[1]);
+            RegionMergingParams p;
+            p.q = q;
+            r = rm.partition(p);
+          }
+          auto* heap = new VoxelVector<std::int32_t>(std::move(r.first));
+          py::capsule owner(heap, [](void* p) { delete static_cast<VoxelVector<std::int32_t>*>(p); });
+          return py::make_tuple(py::array_t<std::int32_t>({v.dims[2], v.dims[1], v.dims[0]}, heap->data(), owner),
+                                r.second);
+        },
+        py::arg("volume"), py::arg("q") = RegionMergingParams{}.q,
+        py::arg("value_range") = std::array<float, 2>{0, 0},
+        "Unseeded region merging: ((z, y, x) int32 region index per voxel, -1 on NaN; region count).");
   py::class_<Classification>(m, "Classification",
       "Marks accumulate (each under its transfer function); run() classifies with all of them.")
       .def(py::init([](std::shared_ptr<Volume> volume, std::vector<int> region_ids, const py::kwargs& kw) {
@@ -200,7 +246,7 @@ void bind_classification(py::module_& m) {
            }),
            py::arg("volume"), py::arg("region_ids"))
       .def("configure", [](Classification& c, const py::kwargs& kw) { configure(c.params(), kw); },
-           "Change parameters: mode, sigma, theta, margin, class_mass_normalisation, knn, dense_max, "
+           "Change parameters: method, visible_share, brush_tolerance, partition_q, walk_beta, walk_prior, mode, sigma, theta, margin, class_mass_normalisation, knn, dense_max, "
            "tolerance, step, min_alpha, termination, group_tolerance, representatives, visible_only, min_group_samples, "
            "min_observed_alpha, srm_q, fill_unseeded, srm_coarse_q, value_range.")
       .def("add_transfer_function", &Classification::add_transfer_function, py::arg("transfer_function"))
@@ -240,6 +286,9 @@ void bind_classification(py::module_& m) {
              rep["graph_edges"] = r.graph_edges;
              rep["dense_graph"] = r.dense_graph;
              rep["srm_regions"] = r.srm_regions;
+             rep["boundary_regions"] = r.boundary_regions;
+             rep["value_range"] = r.value_range;
+             rep["confidence"] = label_array(std::move(r.confidence), c.volume().dims);
              rep["seconds"] = py::dict(py::arg("harmonic") = r.seconds_harmonic,
                                        py::arg("merging_channels") = r.seconds_channels,
                                        py::arg("merging") = r.seconds_merging);

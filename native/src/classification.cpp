@@ -1,6 +1,9 @@
 #include <sinew/classification.h>
 #include <sinew/error.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -47,12 +50,38 @@ MarkSummary Classification::add_mark(int region, const std::vector<Ray>& rays, i
   MarkPoints pts;
   pts.tf = tf_index;
   MarkSummary sum{region, rays.size()};
+  std::vector<RayResult> seen;
   for (const Ray& ray : rays) {
-    const RayResult r = sample_ray(*volume_, tf, ray, params_.sampling);
+    seen.push_back(sample_ray(*volume_, tf, ray, params_.sampling));
+    const RayResult& r = seen.back();
     if (!r.hit) continue;
     ++sum.rays_hit;
     if (r.observed[3] >= params_.min_observed_alpha) pts.observed.push_back({r.observed[0], r.observed[1], r.observed[2]});
     for (int i : r.representatives) pts.voxels.push_back(r.samples[i].voxel);
+  }
+  // What the viewer sees: the clicked pixel's colour (rays[0]; the brush's median colour when
+  // that pixel shows nothing), and of each brush ray showing it, the samples carrying it.
+  if (!pts.observed.empty()) {
+    std::array<float, 3> ref{};
+    if (seen[0].observed[3] >= params_.min_observed_alpha) {
+      ref = {seen[0].observed[0], seen[0].observed[1], seen[0].observed[2]};
+    } else {
+      for (int k = 0; k < 3; ++k) {
+        std::vector<float> c;
+        for (const auto& o : pts.observed) c.push_back(o[k]);
+        std::nth_element(c.begin(), c.begin() + c.size() / 2, c.end());
+        ref[k] = c[c.size() / 2];
+      }
+    }
+    const float tol2 = params_.brush_tolerance * params_.brush_tolerance;
+    for (const RayResult& r : seen) {
+      if (r.observed[3] < params_.min_observed_alpha) continue;
+      float d2 = 0;
+      for (int k = 0; k < 3; ++k) d2 += (r.observed[k] - ref[k]) * (r.observed[k] - ref[k]);
+      if (d2 > tol2) continue;
+      for (int i : visible_samples(r, params_.visible_share))
+        pts.visible.emplace_back(r.samples[i].voxel, r.samples[i].weight);
+    }
   }
   if (sum.rays_hit == 0)
     throw Error("mark (region " + std::to_string(region) + "): its " + std::to_string(rays.size()) +
@@ -69,6 +98,36 @@ MarkSummary Classification::add_mark(int region, const std::vector<Ray>& rays, i
   return sum;
 }
 
+std::array<float, 2> Classification::value_range() const {
+  return params_.value_range ? *params_.value_range : std::array<float, 2>{tfs_[0].window_low(), tfs_[0].window_high()};
+}
+
+const RegionMerging& Classification::merging(std::array<float, 2> range) {
+  if (!merging_ || merging_->value_range() != range) {
+    merging_ = std::make_unique<RegionMerging>(*volume_, range[0], range[1]);
+    graph_.reset();
+  }
+  return *merging_;
+}
+
+namespace {
+std::array<float, 2> partition_range(const std::vector<ClassModel>& models) {
+  // The quantisation of the partition spans the clicked tissues' values; with four or more
+  // classes the lowest and highest (air, bone) are left to the clamped ends, so the 256 levels
+  // resolve the soft tissues (muscle, liver and kidney lie 10-30 HU apart).
+  std::vector<ClassModel> m(models);
+  std::sort(m.begin(), m.end(), [](const ClassModel& a, const ClassModel& b) { return a.mean < b.mean; });
+  const std::size_t drop = m.size() >= 4 ? 1 : 0;
+  double lo = m[drop].mean, hi = m[m.size() - 1 - drop].mean, sd = 0;
+  for (std::size_t i = drop; i + drop < m.size(); ++i) sd = std::max(sd, m[i].sd);
+  const double pad = std::max(2 * sd, 0.1 * (hi - lo)) + 1e-3;
+  // Rounded outwards to a grid of 1/8 of the span, so that a click moving a class mean a little
+  // keeps the cached partition.
+  const double grid = std::max((hi - lo + 2 * pad) / 8, 1e-3);
+  return {float(std::floor((lo - pad) / grid) * grid), float(std::ceil((hi + pad) / grid) * grid)};
+}
+}  // namespace
+
 ClassificationResult Classification::run() {
   if (marks_.empty()) throw Error("classification: there are no marks yet (mark at least two regions)");
   if (!(params_.coarse_q >= 0)) throw Error("classification: srm_coarse_q must be >= 0 (0: no coarse pass)");
@@ -80,6 +139,117 @@ ClassificationResult Classification::run() {
     throw Error("classification: all marks name region " + std::to_string(marked[0]) +
                 "; mark at least two regions");
 
+  if (!(params_.visible_share > 0 && params_.visible_share <= 1))
+    throw Error("classification: visible_share must lie in (0, 1]");
+  if (!(params_.brush_tolerance >= 0)) throw Error("classification: brush_tolerance must be >= 0");
+  ClassificationResult res = params_.method == ClassificationMethod::RegionGraph ? run_region_graph()
+                                                                                   : run_seeded_merging();
+  for (auto l : res.labels)
+    if (l) ++res.voxels_per_region[l];
+    else ++res.unclassified_voxels;
+  return res;
+}
+
+ClassificationResult Classification::run_region_graph() {
+  ClassificationResult res;
+  // One column per marked region, and its class model: the weighted median and spread (1.4826
+  // times the weighted median absolute deviation) of the values its clicks show. Robust: a few
+  // samples of the neighbouring tissue under a brush (or gas in a bowel region) leave it alone.
+  std::vector<int> columns;
+  for (const auto& s : summaries_) columns.push_back(s.region);
+  std::sort(columns.begin(), columns.end());
+  columns.erase(std::unique(columns.begin(), columns.end()), columns.end());
+  std::vector<int> column_of(marks_.size());
+  std::vector<std::vector<std::pair<double, double>>> seen(columns.size());  // value, weight
+  for (std::size_t m = 0; m < marks_.size(); ++m) {
+    const int col = column_of[m] =
+        int(std::lower_bound(columns.begin(), columns.end(), summaries_[m].region) - columns.begin());
+    for (const auto& [voxel, weight] : marks_[m].visible)
+      if (const double x = volume_->values[voxel]; std::isfinite(x) && weight > 0) seen[col].emplace_back(x, weight);
+  }
+  auto weighted_median = [](std::vector<std::pair<double, double>>& xs) {
+    std::sort(xs.begin(), xs.end());
+    double total = 0, acc = 0;
+    for (const auto& x : xs) total += x.second;
+    for (const auto& x : xs)
+      if ((acc += x.second) >= 0.5 * total) return x.first;
+    return xs.back().first;
+  };
+  std::vector<ClassModel> models(columns.size());
+  for (std::size_t c = 0; c < columns.size(); ++c) {
+    if (seen[c].empty())
+      throw Error("classification: the marks of region " + std::to_string(columns[c]) +
+                  " see nothing under their transfer function; mark where the tissue shows");
+    models[c].mean = weighted_median(seen[c]);
+    for (auto& x : seen[c]) x.first = std::abs(x.first - models[c].mean);
+    models[c].sd = 1.4826 * weighted_median(seen[c]);
+  }
+
+  auto t0 = std::chrono::steady_clock::now();
+  res.value_range = params_.value_range ? *params_.value_range : partition_range(models);
+  const RegionMerging& rm = merging(res.value_range);
+  res.seconds_channels = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  if (!graph_ || graph_q_ != params_.partition_q) {
+    RegionMergingParams mp = params_.merging;
+    mp.q = params_.partition_q;
+    auto [map, count] = rm.partition(mp);
+    graph_ = std::make_unique<RegionGraph>(region_graph(*volume_, std::move(map), count));
+    graph_q_ = params_.partition_q;
+  }
+  res.seconds_merging = seconds_since(t0);
+  res.srm_regions = graph_->regions();
+
+  std::vector<RegionVote> votes;
+  std::map<int, std::vector<std::int32_t>> voted;
+  for (std::size_t m = 0; m < marks_.size(); ++m)
+    for (const auto& [voxel, weight] : marks_[m].visible) {
+      const std::int32_t r = graph_->region[voxel];
+      if (r < 0) continue;
+      votes.push_back({r, column_of[m], weight});
+      voted[summaries_[m].region].push_back(r);
+      ++res.labeled_per_region[summaries_[m].region];
+    }
+  res.labeled_points = votes.size();
+  // The random walk's class models from the voted regions' means: a ray's heaviest samples
+  // under a surface ramp are partial-volume voxels at the surface (a skin click's samples lie
+  // between air and skin), the regions they fall in hold the tissue itself.
+  for (auto& xs : seen) xs.clear();
+  for (const RegionVote& v : votes) seen[v.column].emplace_back(graph_->mean[v.region], v.weight);
+  for (std::size_t c = 0; c < columns.size(); ++c) {
+    if (seen[c].empty()) continue;  // its samples all fell on NaN voxels: the sample model stays
+    models[c].mean = weighted_median(seen[c]);
+    for (auto& x : seen[c]) x.first = std::abs(x.first - models[c].mean);
+    models[c].sd = 1.4826 * weighted_median(seen[c]);
+  }
+  for (auto& [id, rs] : voted) {
+    std::sort(rs.begin(), rs.end());
+    res.seeds_per_region[id] = std::size_t(std::unique(rs.begin(), rs.end()) - rs.begin());
+  }
+
+  t0 = std::chrono::steady_clock::now();
+  const RandomWalkResult walk = random_walk(*graph_, votes, models, params_.random_walk);
+  res.seconds_harmonic = seconds_since(t0);
+  res.boundary_regions = walk.boundary_regions;
+  const std::size_t n = volume_->voxel_count();
+  res.labels.resize(n);
+  res.confidence.resize(n);
+  std::vector<std::uint8_t> region_label(graph_->regions()), region_conf(graph_->regions());
+  for (std::size_t r = 0; r < graph_->regions(); ++r) {
+    region_label[r] = walk.winner[r] >= 0 ? std::uint8_t(columns[walk.winner[r]]) : 0;
+    region_conf[r] = std::uint8_t(std::lround(255.0f * walk.probability[r]));
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, std::size_t(1) << 16), [&](const auto& b) {
+    for (std::size_t i = b.begin(); i < b.end(); ++i) {
+      const std::int32_t r = graph_->region[i];
+      res.labels[i] = r >= 0 ? region_label[r] : 0;
+      res.confidence[i] = r >= 0 ? region_conf[r] : 0;
+    }
+  });
+  return res;
+}
+
+ClassificationResult Classification::run_seeded_merging() {
   ClassificationResult res;
   // Labeled points: observed colours. Unlabeled points: (voxel, transfer function) pairs,
   // each with its colour under that transfer function.
@@ -124,10 +294,8 @@ ClassificationResult Classification::run() {
     }
 
   t0 = std::chrono::steady_clock::now();
-  const std::array<float, 2> range =
-      params_.value_range ? *params_.value_range : std::array<float, 2>{tfs_[0].window_low(), tfs_[0].window_high()};
-  if (!merging_ || merging_->value_range() != range)
-    merging_ = std::make_unique<RegionMerging>(*volume_, range[0], range[1]);
+  res.value_range = value_range();
+  merging(res.value_range);
   res.seconds_channels = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
   RegionMergingParams fine = params_.merging;
@@ -141,9 +309,8 @@ ClassificationResult Classification::run() {
   res.seconds_merging = seconds_since(t0);
   res.srm_regions = srm.regions;
   res.labels = std::move(srm.labels);
-  for (auto l : res.labels)
-    if (l) ++res.voxels_per_region[l];
-    else ++res.unclassified_voxels;
+  res.confidence.resize(res.labels.size());
+  for (std::size_t i = 0; i < res.labels.size(); ++i) res.confidence[i] = res.labels[i] ? 255 : 0;
   return res;
 }
 

@@ -27,6 +27,36 @@ Frame camera_frame(const Camera& c) {
   return {f, r, r.cross(f)};
 }
 
+// The voxel that carries a sample's colour: of the 8 trilinear corners the one with the largest
+// trilinear weight times opacity. In homogeneous tissue the nearest; on a surface (a sample
+// interpolated between muscle and bone, opaque only through the bone) the opaque side's voxel,
+// not the nearest one on the transparent side.
+std::array<std::int64_t, 3> carrier_voxel(const Volume& v, const TransferFunction& tf, const Eigen::Vector3d& p) {
+  std::int64_t i0[3];
+  double f[3];
+  for (int a = 0; a < 3; ++a) {
+    const double x = std::clamp(p[a], 0.0, double(v.dims[a] - 1));
+    i0[a] = std::min<std::int64_t>(static_cast<std::int64_t>(x), std::max<std::int64_t>(v.dims[a] - 2, 0));
+    f[a] = v.dims[a] > 1 ? x - double(i0[a]) : 0.0;
+  }
+  std::array<std::int64_t, 3> best{};
+  double best_score = -1;
+  for (int c = 0; c < 8; ++c) {
+    double w = 1;
+    std::array<std::int64_t, 3> idx;
+    for (int a = 0; a < 3; ++a) {
+      const bool hi = (c >> a) & 1;
+      w *= hi ? f[a] : 1 - f[a];
+      idx[a] = std::min(i0[a] + hi, v.dims[a] - 1);
+    }
+    const float value = v.at(idx[0], idx[1], idx[2]);
+    // Ties (a transparent neighbourhood, equal weights) go to the nearest corner.
+    const double score = w * ((std::isfinite(value) ? tf.evaluate(value)[3] : 0.0f) + 1e-6);
+    if (score > best_score) best_score = score, best = idx;
+  }
+  return best;
+}
+
 }  // namespace
 
 Ray camera_ray(const Camera& c, double px, double py) {
@@ -142,8 +172,9 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
       continue;
     }
     const RGBA c = tf.evaluate_step(value, static_cast<float>(p.step));
+    double w = 0;
     if (acc_a < p.termination) {
-      const double w = (1 - acc_a) * c[3];
+      w = (1 - acc_a) * c[3];
       for (int k = 0; k < 3; ++k) acc_rgb[k] += w * c[k];
       acc_a += w;
     }
@@ -153,9 +184,7 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
       gap = true;
       continue;
     }
-    std::int64_t idx[3];
-    for (int a = 0; a < 3; ++a)
-      idx[a] = std::clamp<std::int64_t>(std::llround(pos[a]), 0, v.dims[a] - 1);
+    const std::array<std::int64_t, 3> idx = carrier_voxel(v, tf, pos);
     double dist2 = std::numeric_limits<double>::infinity();
     if (!means.empty()) {
       dist2 = 0;
@@ -171,7 +200,7 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
     const int n = ++counts.back();
     for (int k = 0; k < 3; ++k) m[k] += (c[k] - m[k]) / n;
     out.samples.push_back({t, static_cast<std::int64_t>(v.index(idx[0], idx[1], idx[2])), c,
-                           static_cast<int>(means.size()) - 1});
+                           static_cast<int>(means.size()) - 1, static_cast<float>(w)});
     if (p.visible_only && acc_a >= p.termination) break;
   }
   if (acc_a > 0)
@@ -200,6 +229,21 @@ RayResult sample_ray(const Volume& v, const TransferFunction& tf, const Ray& wor
     begin = end;
   }
   return out;
+}
+
+std::vector<int> visible_samples(const RayResult& r, float share) {
+  std::vector<int> order(r.samples.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = int(i);
+  // Heaviest first; equal weights in ray order (the nearer is seen first).
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return r.samples[a].weight > r.samples[b].weight; });
+  const double goal = double(share) * r.observed[3];
+  double acc = 0;
+  std::size_t keep = 0;
+  while (keep < order.size() && acc < goal && r.samples[order[keep]].weight > 0) acc += r.samples[order[keep++]].weight;
+  order.resize(keep);
+  std::sort(order.begin(), order.end());
+  return order;
 }
 
 }  // namespace sinew

@@ -190,6 +190,33 @@ RegionMergingResult RegionMerging::run(const std::vector<Seed>& seeds, const Reg
 }
 
 RegionMergingResult RegionMerging::run_from_labels(VoxelVector<std::uint8_t> seed_labels, const RegionMergingParams& p) const {
+  VoxelVector<std::int32_t> parent;
+  return merge(std::move(seed_labels), p, parent);
+}
+
+std::pair<VoxelVector<std::int32_t>, std::size_t> RegionMerging::partition(const RegionMergingParams& params) const {
+  RegionMergingParams p = params;
+  p.fill_unseeded = false;
+  VoxelVector<std::uint8_t> none(n_);
+  std::fill(none.begin(), none.end(), std::uint8_t(0));
+  VoxelVector<std::int32_t> parent;
+  merge(std::move(none), p, parent);
+  // merge() ended with find() on every voxel: a voxel's parent is its root. Roots get codes
+  // -2 - index (in voxel order), then every voxel its root's index.
+  const auto is_nan = [&](std::size_t i) { return !nan_.empty() && nan_[i]; };
+  std::int32_t count = 0;
+  for (std::size_t i = 0; i < n_; ++i)
+    if (!is_nan(i) && parent[i] < 0) parent[i] = -2 - count++;
+  for (std::size_t i = 0; i < n_; ++i)
+    if (is_nan(i)) parent[i] = -1;
+    else if (parent[i] >= 0) parent[i] = -2 - parent[parent[i]];
+  for (std::size_t i = 0; i < n_; ++i)
+    if (parent[i] <= -2) parent[i] = -2 - parent[i];
+  return {std::move(parent), std::size_t(count)};
+}
+
+RegionMergingResult RegionMerging::merge(VoxelVector<std::uint8_t> seed_labels, const RegionMergingParams& p,
+                                         VoxelVector<std::int32_t>& parent) const {
   if (!(p.q > 0)) throw Error("region merging: Q must be positive");
   if (seed_labels.size() != n_)
     throw Error("region merging: " + std::to_string(seed_labels.size()) + " seed labels for " + std::to_string(n_) +
@@ -201,7 +228,7 @@ RegionMergingResult RegionMerging::run_from_labels(VoxelVector<std::uint8_t> see
   res.labels = std::move(seed_labels);
   // Union-find: a root holds -size, others their parent. Means in 1/256 level fixed point.
   // Filled in parallel: the first touch of this memory is a large part of the cost.
-  VoxelVector<std::int32_t> parent(n_);
+  parent.resize(n_);
   VoxelVector<std::uint16_t> mean(2 * n_);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_, std::size_t(1) << 16), [&](const auto& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) {

@@ -88,6 +88,12 @@ class Dataset:
     a user would name); scored {name: (reference mask, domain mask or None, region id)}."""
 
 
+# Structures no user names when clicking these CTs: the lungs (no tissue of interest), and the
+# great vessels and the spinal cord, which in these non-contrast scans have the values of the
+# organs and muscles around them (a user sees liver where the reference says portal vein).
+UNSEEN = list(range(10, 15)) + [52, 63, 64, 65, 66, 67, 68, 79]
+
+
 def _read(name):
     return sinew.read_volume(os.path.join(DATA, name))
 
@@ -108,8 +114,7 @@ def dataset_ct_sm():
            "skeletal_muscle": (tissue == 3) | _ids(seg, range(80, 90)),
            "subcutaneous_fat": tissue == 1, "torso_fat": tissue == 2}
     belief = np.zeros(hu.shape, np.uint8)
-    other = (seg > 0) & ~_ids(seg, range(10, 15))  # lungs are no tissue a user names here
-    belief[other] = rid["other"]
+    belief[(seg > 0) & ~_ids(seg, UNSEEN)] = rid["other"]
     for n in ("subcutaneous_fat", "torso_fat", "skeletal_muscle", "bone", "liver", "kidney"):
         belief[ref[n]] = rid[n]
     belief[(seg == 0) & (tissue == 0) & (hu < -850)] = rid["air"]
@@ -134,7 +139,7 @@ def dataset_ct():
     ref = {"muscle": _ids(seg, range(80, 90)), "liver": _ids(seg, [5]), "kidney": _ids(seg, [2, 3, 23, 24]),
            "bone": _ids(seg, list(range(25, 51)) + list(range(69, 79)) + list(range(91, 117))), "fat": fat}
     belief = np.zeros(hu.shape, np.uint8)
-    belief[(seg > 0) & ~_ids(seg, range(10, 15))] = rid["other"]
+    belief[(seg > 0) & ~_ids(seg, UNSEEN)] = rid["other"]
     for n in ("muscle", "bone", "liver", "kidney", "fat"):
         belief[ref[n]] = rid[n]
     belief[(seg == 0) & (hu < -850)] = rid["air"]

@@ -24,19 +24,27 @@ def phantom():
     return sinew.Volume(values, affine, "HU"), truth
 
 
-@pytest.mark.parametrize("mode", ["multiclass", "paper"])
-def test_phantom_dice_floors(phantom, mode):
+# The paper's method (seeded merging) with both harmonic modes, from the marks of a user who
+# knows the phantom. The default method is held to its floors by simulated users
+# (test_simulated_users.py).
+METHODS = {"multiclass": {"method": "seeded_merging", "mode": "multiclass", "fill_unseeded": True},
+           "paper": {"method": "seeded_merging", "mode": "paper", "fill_unseeded": True}}
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_phantom_dice_floors(phantom, method):
     volume, truth = phantom
     marks = P.marks()
     assert len(marks) <= 12
     views = {json.dumps(m["camera"], sort_keys=True) for m in marks}
     assert len(views) == 2
     labels, report = C.classify(volume, tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"]), P.REGIONS, marks,
-                                {"mode": mode, "fill_unseeded": True}, resolve_tf=tf_from_spec)
+                                METHODS[method], resolve_tf=tf_from_spec)
+    mode = METHODS[method]["mode"]
     assert labels.shape == truth.shape and labels.dtype == np.uint8
     for cls, name in P.NAMES.items():
         d = P.dice(labels, truth, cls)
-        assert d >= 0.9, f"{name}: Dice {d:.3f} ({mode})"
+        assert d >= 0.9, f"{name}: Dice {d:.3f} ({method})"
         assert report["regions"][name]["voxels"] == int((labels == cls).sum())
         assert report["regions"][name]["seeds"] > 0
     assert report["mode"] == mode
@@ -46,8 +54,44 @@ def test_phantom_dice_floors(phantom, mode):
 def test_unseeded_regions_stay_unclassified_without_fill(phantom):
     volume, _ = phantom
     labels, report = C.classify(volume, tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"]), P.REGIONS, P.marks(),
-                                {"fill_unseeded": False}, resolve_tf=tf_from_spec)
+                                {"method": "seeded_merging", "fill_unseeded": False}, resolve_tf=tf_from_spec)
     assert report["unclassified_voxels"] == int((labels == 0).sum()) > 0
+
+
+def test_a_click_labels_what_the_viewer_sees(phantom):
+    """Through faint skin, fat and muscle onto opaque bone: the visible samples (what a click
+    labels) are the bone's, though the ray samples the tissue in front first."""
+    volume, truth = phantom
+    faint = {"window": list(P.WINDOW), "interpolation": "LINEAR", "stops": [list(s) for s in P._stops([
+        (-1024, 0, 0, 0, 0), (-300, *P.FAT_COLOUR, 0), (-200, *P.FAT_COLOUR, 0.012), (150, *P.SKIN_COLOUR, 0.012),
+        (250, *P.BONE_COLOUR, 0.9), (1500, *P.BONE_COLOUR, 0.9)])]}
+    rng = np.random.default_rng(7)
+    flat, hu = truth.reshape(-1), np.asarray(volume.values).reshape(-1)
+    for _ in range(5):  # rays from the front at random heights, through the bone's axis
+        z, dx = rng.uniform(5, 43), rng.uniform(-3, 3)
+        o = np.array([P.BONE_CENTRE[0] + dx - 48, -60.0, z])
+        r = sinew.sample_ray(volume, tf_from_spec(faint), o, np.array([0.0, 1.0, 0.0]))
+        # Partial volume: the cortex's first voxel may be muscle at its centre but is bone-valued.
+        seen = [hu[r["voxels"][i]] for i in r["visible"]]
+        assert seen and min(seen) >= 250, seen
+        assert {P.SKIN, P.FAT, P.MUSCLE} <= {flat[v] for v in r["voxels"]}
+        w = np.asarray(r["weights"])
+        assert w[r["visible"]].sum() >= 0.5 * r["observed"][3] - 1e-6
+
+
+def test_every_voxel_gets_a_region_and_a_confidence(phantom):
+    """Region graph at defaults: no voxel left at 0; the confidence is lower where the result is
+    wrong than where it is right (so the overlay points the next click where it helps)."""
+    volume, truth = phantom
+    labels, conf, report = C.classify(volume, tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"]), P.REGIONS, P.marks()[::2],
+                                      resolve_tf=tf_from_spec, with_confidence=True)
+    assert report["method"] == "region_graph" and report["unclassified_voxels"] == 0 and (labels > 0).all()
+    assert conf.shape == labels.shape and conf.dtype == np.uint8
+    scored = truth != P.VESSEL
+    wrong = labels != truth
+    unsure, sure = scored & (conf < 128), scored & (conf >= 240)
+    assert unsure.any() and wrong[unsure].mean() > 5 * wrong[sure].mean()
+    json.dumps(report)  # the arrays stay out of the report
 
 
 def _ray_session(marks):
@@ -75,7 +119,7 @@ def test_classify_session_writes_labels_vdb(phantom, tmp_path):
     assert label_vol.values[centre] == P.BONE
     assert label_vol.values[10, 5, 2] == P.AIR
     assert set(report["timings_s"]) >= {"ray_sampling", "harmonic", "merging", "total"}
-    assert report["labeled_points"] == 2 and len(report["marks"]) == 2
+    assert report["labeled_points"] >= 2 and len(report["marks"]) == 2
 
 
 def test_camera_mark_rays_follow_the_pixel(phantom):

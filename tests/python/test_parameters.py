@@ -27,6 +27,7 @@ def test_defaults_are_the_native_structs():
     # The values the design notes give (DESIGN 4 and 6); a changed native default shows here.
     assert CLASSIFICATION["srm_q"] == 1024 and CLASSIFICATION["sigma"] == pytest.approx(0.1)
     assert CLASSIFICATION["mode"] == "multiclass" and MUSCLE_VOLUME["line_width_voxels"] == 7.0
+    assert CLASSIFICATION["method"] == "region_graph"
 
 
 def test_python_keyword_defaults_are_the_native_ones():

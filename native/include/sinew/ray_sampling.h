@@ -62,9 +62,13 @@ struct RaySamplingParams {
 
 struct RaySample {
   double t;                  // distance along the normalised world direction
-  std::int64_t voxel;        // linear index of the nearest voxel
+  // Linear index of the voxel that carries the sample: of the trilinear corners, the one with
+  // the largest weight times opacity (the nearest in homogeneous tissue; on a surface, the
+  // opaque side's, not a nearer voxel on the transparent side).
+  std::int64_t voxel;
   RGBA color;                // transfer-function colour, alpha corrected for the step
   int group;                 // colour group along the ray
+  float weight;              // compositing weight (1 - opacity in front) alpha: its part of the composite
 };
 
 struct RayResult {
@@ -81,6 +85,11 @@ struct RayResult {
 // treated as empty space.
 RayResult sample_ray(const Volume& volume, const TransferFunction& tf, const Ray& world_ray,
                      const RaySamplingParams& params = {});
+
+// The samples that carry what the viewer sees: the heaviest (by compositing weight) whose
+// weights add up to `share` of the ray's composited opacity, in ray order. Issue 11: a click
+// labels these, not every sample whose colour resembles the composite.
+std::vector<int> visible_samples(const RayResult& ray, float share);
 
 // Trilinear interpolation at a continuous voxel position (clamped to the volume).
 float trilinear(const Volume& volume, const Eigen::Vector3d& p);

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace sinew {
@@ -51,12 +52,20 @@ class RegionMerging {
   RegionMergingResult run(const std::vector<Seed>& seeds, const RegionMergingParams& params = {}) const;
   // Seeds as a label volume (one id per voxel, 0: no seed), e.g. a previous run's labels.
   RegionMergingResult run_from_labels(VoxelVector<std::uint8_t> seed_labels, const RegionMergingParams& params = {}) const;
+  // Unseeded merging at params.q (fill_unseeded ignored): the partition as a region index per
+  // voxel (0..count-1, -1 on NaN voxels) and the count. The union-find array becomes the
+  // result, so the peak memory is run()'s.
+  std::pair<VoxelVector<std::int32_t>, std::size_t> partition(const RegionMergingParams& params = {}) const;
 
   const VoxelVector<std::uint8_t>& value_channel() const { return value_; }
   const VoxelVector<std::uint8_t>& gradient_channel() const { return gradient_; }
   std::array<float, 2> value_range() const { return {low_, high_}; }
 
  private:
+  // The merging itself: labels seeded in, final labels out; `parent` receives the union-find
+  // forest (a root holds -size, others a parent).
+  RegionMergingResult merge(VoxelVector<std::uint8_t> labels, const RegionMergingParams& params,
+                            VoxelVector<std::int32_t>& parent) const;
   template <typename F>
   std::size_t for_each_sorted_edge(std::uint32_t* buffer, std::size_t cap, F&& visit) const;
   template <typename F>
