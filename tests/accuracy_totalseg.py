@@ -239,11 +239,12 @@ def evaluate(data_dir=DEFAULT_DATA, params=None):
     return results, marks
 
 
-# Chosen on this CT: the soft-tissue range quantised to the 256 SRM levels (2 HU a level);
+# The paper's method (seeded merging; the default is the region graph, measured by
+# tests/bench/simulated_users.py). Chosen on this CT: the soft-tissue range quantised to the 256 SRM levels (2 HU a level);
 # Q stays at its default (4096 and 256 were worse on balance). What no seed reaches at Q joins
 # a labeled neighbour in a coarser pass (Q = 128) where the SRM predicate allows it: flooding
 # it (fill_unseeded) gave abdominal-wall and diaphragm tissue to muscle (Dice 0.727, not 0.773).
-PARAMS = {"srm_coarse_q": 128, "value_range": [-200, 300]}
+PARAMS = {"method": "seeded_merging", "srm_coarse_q": 128, "value_range": [-200, 300]}
 REPORTED = ["skeletal_muscle", "subcutaneous_fat", "torso_fat", "kidneys", "colon", "liver", "bone"]
 
 

@@ -178,15 +178,25 @@ def classify_session(session, volume, transfer_function, out_dir=None, resolve_t
     """The session runner's classification stage.
 
     Returns (label Volume in the CT's index space and transform, report dict). With
-    `out_dir`, also writes `labels.vdb` there (the report is the caller's to merge into
-    report.json).
+    `out_dir`, also writes `labels.vdb` and `confidence.vdb` there (the report is the caller's
+    to merge into report.json).
     """
-    labels, report = classify(volume, transfer_function, session.get("regions", []),
-                              session.get("marks", []), session.get("classification"), resolve_tf)
+    labels, confidence, report = classify(volume, transfer_function, session.get("regions", []),
+                                          session.get("marks", []), session.get("classification"), resolve_tf,
+                                          with_confidence=True)
     vol = label_volume(labels, volume)
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
         path = os.path.join(out_dir, "labels.vdb")
         write_labels(path, vol, session.get("regions", []), getattr(volume, "source", ""))
         report["labels_path"] = path
+        report["confidence_path"] = os.path.join(out_dir, "confidence.vdb")
+        write_confidence(report["confidence_path"], confidence, volume)
     return vol, report
+
+
+def write_confidence(path, confidence, like):
+    """confidence.vdb: grid `confidence`, the winning class probability per voxel (0..1), in the
+    index space and transform of `like` (the CT)."""
+    grid = Volume((confidence.astype(np.float32) / 255.0), np.asarray(like.index_to_world), "")
+    write_vdb(path, [("confidence", grid, 0.0, True)], {"generator": "sinew classification"})

@@ -90,9 +90,11 @@ def _run_stages(session, base_dir, out, stage, log):
         labels, creport = classify_session(session, volume, transfer_function(tf_spec), out_dir=stage,
                                            resolve_tf=transfer_function)
         creport["labels_path"] = final(creport["labels_path"])
+        creport["confidence_path"] = final(creport["confidence_path"])
         report["classification"] = creport
         report["timings_s"]["classification"] = creport["timings_s"]["total"]
         report["outputs"]["labels"] = creport["labels_path"]
+        report["outputs"]["confidence"] = creport["confidence_path"]
         counts = ", ".join(f"{n} {r['voxels']}" for n, r in creport["regions"].items())
         log(f"sinew: classified in {creport['timings_s']['total']:.2f} s: {counts} voxels")
 

@@ -37,7 +37,9 @@ std::vector<Ray> along_x(double y, double z) {
 }  // namespace
 
 TEST(Classification, MarksOfTwoRegionsClassifyTheBall) {
-  Classification c(ball_volume(), {1, 2});
+  ClassificationParams paper;  // the paper's method: one labeled point per ray
+  paper.method = ClassificationMethod::SeededMerging;
+  Classification c(ball_volume(), {1, 2}, paper);
   const int tf = c.add_transfer_function(tissue_bone_tf());
   // Region 2 (bone): rays through the centre. Region 1 (tissue): rays past the ball.
   const MarkSummary bone = c.add_mark(2, along_x(12, 12), tf);
@@ -86,6 +88,7 @@ TEST(Classification, CoarsePassJoinsSimilarUnseededRegionsOnly) {
       for (std::int64_t i = 0; i < 24; ++i) v->values[v->index(i, j, k)] = slab[i / 6];
   auto run = [&](double coarse_q, bool fill) {
     ClassificationParams p;
+    p.method = ClassificationMethod::SeededMerging;
     p.coarse_q = coarse_q;
     p.merging.fill_unseeded = fill;
     Classification c(v, {1, 2}, p);
@@ -100,6 +103,7 @@ TEST(Classification, CoarsePassJoinsSimilarUnseededRegionsOnly) {
   EXPECT_EQ(run(32, false), (std::array<int, 4>{1, 1, 2, 0}));  // coarser: B joins A, D stays out
   EXPECT_EQ(run(32, true), (std::array<int, 4>{1, 1, 2, 2}));   // the flood still fills D
   ClassificationParams bad;
+  bad.method = ClassificationMethod::SeededMerging;
   bad.coarse_q = -1;
   Classification c(v, {1, 2}, bad);
   const int tf = c.add_transfer_function(tissue_bone_tf());

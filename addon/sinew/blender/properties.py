@@ -116,7 +116,8 @@ class SinewMark(bpy.types.PropertyGroup):
 
 
 # The classification parameters of the scene, as the session file's `classification` names them.
-CLASSIFICATION_KEYS = ("mode", "theta", "sigma", "srm_q", "srm_coarse_q", "brush_radius_px", "fill_unseeded")
+CLASSIFICATION_KEYS = ("method", "brush_radius_px", "visible_share", "brush_tolerance", "partition_q", "walk_beta",
+                       "walk_prior", "mode", "theta", "sigma", "srm_q", "srm_coarse_q", "fill_unseeded")
 
 
 class SinewClassifySettings(bpy.types.PropertyGroup):
@@ -127,6 +128,23 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
     marks: bpy.props.CollectionProperty(type=SinewMark)
     show_marks: bpy.props.BoolProperty(name="Show marks", default=True,
                                        update=lambda self, ctx: ctx.area and ctx.area.tag_redraw())
+    method: bpy.props.EnumProperty(name="Method", default=CLASSIFICATION["method"], items=[
+        ("region_graph", "Region graph", "Clicks fix the regions they see; a random walk over the regions classifies "
+                                         "every voxel, with a confidence"),
+        ("seeded_merging", "Paper", "The paper's harmonic classifier in RGB space seeding region merging; "
+                                    "unseeded regions stay unclassified")])
+    visible_share: bpy.props.FloatProperty(
+        name="Visible share", default=CLASSIFICATION["visible_share"], min=0.05, max=1.0,
+        description="Region graph: a ray labels its heaviest samples carrying this share of the pixel's opacity")
+    brush_tolerance: bpy.props.FloatProperty(
+        name="Brush tolerance", default=CLASSIFICATION["brush_tolerance"], min=0.0, max=1.0, precision=3,
+        description="Region graph: brush rays whose colour differs more from the clicked pixel's label nothing")
+    partition_q: bpy.props.FloatProperty(name="Partition Q", default=CLASSIFICATION["partition_q"], min=1.0,
+                                         max=65536.0, description="Region graph: Q of the merging into regions")
+    walk_beta: bpy.props.FloatProperty(name="Contrast scale", default=CLASSIFICATION["walk_beta"], min=0.01, max=100.0,
+                                       description="Region graph: edge weights fall with contrast over this scale")
+    walk_prior: bpy.props.FloatProperty(name="Prior", default=CLASSIFICATION["walk_prior"], min=1e-4, max=10.0,
+                                        precision=4, description="Region graph: weight of the clicked values' class models")
     mode: bpy.props.EnumProperty(name="Mode", default=CLASSIFICATION["mode"], items=[
         ("multiclass", "Multiclass", "One harmonic function per region, clear-winner threshold"),
         ("paper", "Paper", "Scalar region index with the |f - j| < theta rule of the paper")])
