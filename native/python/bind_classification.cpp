@@ -59,6 +59,7 @@ void configure(ClassificationParams& p, const py::kwargs& kw) {
     else if (k == "visible_share") p.visible_share = v.cast<float>();
     else if (k == "brush_tolerance") p.brush_tolerance = v.cast<float>();
     else if (k == "partition_q") p.partition_q = v.cast<double>();
+    else if (k == "context_q") p.context_q = v.cast<double>();
     else if (k == "walk_beta") p.random_walk.beta = v.cast<double>();
     else if (k == "walk_prior") p.random_walk.prior = v.cast<double>();
     else if (k == "sigma") h.sigma = v.cast<double>();
@@ -122,6 +123,7 @@ void bind_classification(py::module_& m) {
           d["visible_share"] = p.visible_share;
           d["brush_tolerance"] = p.brush_tolerance;
           d["partition_q"] = p.partition_q;
+          d["context_q"] = p.context_q;
           d["walk_beta"] = p.random_walk.beta;
           d["walk_prior"] = p.random_walk.prior;
           return d;
@@ -246,7 +248,7 @@ void bind_classification(py::module_& m) {
            }),
            py::arg("volume"), py::arg("region_ids"))
       .def("configure", [](Classification& c, const py::kwargs& kw) { configure(c.params(), kw); },
-           "Change parameters: method, visible_share, brush_tolerance, partition_q, walk_beta, walk_prior, mode, sigma, theta, margin, class_mass_normalisation, knn, dense_max, "
+           "Change parameters: method, visible_share, brush_tolerance, partition_q, context_q, walk_beta, walk_prior, mode, sigma, theta, margin, class_mass_normalisation, knn, dense_max, "
            "tolerance, step, min_alpha, termination, group_tolerance, representatives, visible_only, min_group_samples, "
            "min_observed_alpha, srm_q, fill_unseeded, srm_coarse_q, value_range.")
       .def("add_transfer_function", &Classification::add_transfer_function, py::arg("transfer_function"))

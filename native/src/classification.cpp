@@ -190,12 +190,23 @@ ClassificationResult Classification::run_region_graph() {
   const RegionMerging& rm = merging(res.value_range);
   res.seconds_channels = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
-  if (!graph_ || graph_q_ != params_.partition_q) {
+  if (!graph_ || graph_q_ != params_.partition_q || graph_context_q_ != params_.context_q) {
     RegionMergingParams mp = params_.merging;
     mp.q = params_.partition_q;
     auto [map, count] = rm.partition(mp);
+    std::vector<std::int32_t> coarse(count, -1);
+    std::size_t coarse_count = 0;
+    if (params_.context_q > 0) {
+      mp.q = params_.context_q;
+      const auto [cmap, ccount] = rm.partition(mp);
+      for (std::size_t i = 0; i < map.size(); ++i)
+        if (map[i] >= 0 && coarse[map[i]] < 0) coarse[map[i]] = cmap[i];
+      coarse_count = ccount;
+    }
     graph_ = std::make_unique<RegionGraph>(region_graph(*volume_, std::move(map), count));
+    if (coarse_count) graph_->coarse = std::move(coarse), graph_->coarse_regions = coarse_count;
     graph_q_ = params_.partition_q;
+    graph_context_q_ = params_.context_q;
   }
   res.seconds_merging = seconds_since(t0);
   res.srm_regions = graph_->regions();
@@ -227,8 +238,27 @@ ClassificationResult Classification::run_region_graph() {
     res.seeds_per_region[id] = std::size_t(std::unique(rs.begin(), rs.end()) - rs.begin());
   }
 
+  // Context: a click's votes spread, as a prior weight, over the coarser region they fall in
+  // (a liver clicked once is one coarse region, many fine ones). A coarse region without votes,
+  // or with votes of several classes (fat on both sides of a thin muscle wall, one connected
+  // region at the coarse scale), weighs every class alike: there the walk decides.
+  std::vector<double> context;
+  if (graph_->coarse_regions) {
+    const std::size_t m = columns.size();
+    std::vector<double> cv(graph_->coarse_regions * m, 0.0);
+    for (const RegionVote& v : votes) cv[std::size_t(graph_->coarse[v.region]) * m + v.column] += v.weight;
+    context.assign(graph_->regions() * m, 1.0);
+    constexpr double eps = 0.05;  // the weight left to a class without votes there
+    for (std::size_t r = 0; r < graph_->regions(); ++r) {
+      const double* c = &cv[std::size_t(graph_->coarse[r]) * m];
+      double total = 0, top = 0;
+      for (std::size_t k = 0; k < m; ++k) total += c[k], top = std::max(top, c[k]);
+      if (total > 0 && top >= 0.9 * total)
+        for (std::size_t k = 0; k < m; ++k) context[r * m + k] = (c[k] + eps * total) / total;
+    }
+  }
   t0 = std::chrono::steady_clock::now();
-  const RandomWalkResult walk = random_walk(*graph_, votes, models, params_.random_walk);
+  const RandomWalkResult walk = random_walk(*graph_, votes, models, context, params_.random_walk);
   res.seconds_harmonic = seconds_since(t0);
   res.boundary_regions = walk.boundary_regions;
   const std::size_t n = volume_->voxel_count();

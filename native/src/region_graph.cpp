@@ -110,7 +110,8 @@ RegionGraph region_graph(const Volume& v, VoxelVector<std::int32_t> region, std:
 }
 
 RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>& votes,
-                             const std::vector<ClassModel>& models, const RandomWalkParams& p) {
+                             const std::vector<ClassModel>& models, const std::vector<double>& context,
+                             const RandomWalkParams& p) {
   const std::size_t R = g.regions();
   const int m = int(models.size());
   if (m < 1) throw Error("random walk: no classes");
@@ -118,6 +119,8 @@ RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>
   if (!(p.beta > 0)) throw Error("random walk: beta must be positive");
   if (!(p.prior > 0)) throw Error("random walk: the prior weight must be positive");
   if (!(p.tolerance > 0)) throw Error("random walk: the tolerance must be positive");
+  if (!context.empty() && context.size() != R * std::size_t(m))
+    throw Error("random walk: the context needs one weight per region and class");
   for (const RegionVote& v : votes) {
     if (v.region < 0 || std::size_t(v.region) >= R) throw Error("random walk: a vote names no region");
     if (v.column < 0 || v.column >= m) throw Error("random walk: a vote names no class");
@@ -165,13 +168,13 @@ RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>
   s = std::max(s, 1e-6);
   const double scale = 1.0 / (p.beta * s);
 
-  // Class likelihood of each region's mean, normalised over the classes (in log space, so a
-  // region far from every model still prefers the nearest).
+  // Class likelihood of each region's mean times its context weight, normalised over the
+  // classes (in log space, so a region far from every model still prefers the nearest).
   auto prior_of = [&](std::size_t r, double* out) {
     double best = -std::numeric_limits<double>::infinity();
     for (int k = 0; k < m; ++k) {
       const double var = models[k].sd * models[k].sd + s * s, d = g.mean[r] - models[k].mean;
-      out[k] = -0.5 * d * d / var - 0.5 * std::log(var);
+      out[k] = -0.5 * d * d / var - 0.5 * std::log(var) + (context.empty() ? 0.0 : std::log(context[r * m + k]));
       best = std::max(best, out[k]);
     }
     double sum = 0;

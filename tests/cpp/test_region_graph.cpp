@@ -80,7 +80,8 @@ TEST(RegionGraph, RandomWalkGivesEveryRegionAClassAndFollowsTheContrast) {
   EXPECT_THROW(random_walk(g, {{first, 3, 1.0}}, {{0, 4}}), Error);
   RandomWalkParams bad;
   bad.prior = 0;
-  EXPECT_THROW(random_walk(g, {{first, 0, 1.0}}, {{0, 4}}, bad), Error);
+  EXPECT_THROW(random_walk(g, {{first, 0, 1.0}}, {{0, 4}}, {}, bad), Error);
+  EXPECT_THROW(random_walk(g, {{first, 0, 1.0}}, {{0, 4}}, {1.0, 2.0}), Error);  // context of the wrong size
 }
 
 TEST(RegionGraph, ClassificationLabelsEveryVoxelFromRaysOfTwoRegions) {

@@ -116,7 +116,7 @@ class SinewMark(bpy.types.PropertyGroup):
 
 
 # The classification parameters of the scene, as the session file's `classification` names them.
-CLASSIFICATION_KEYS = ("method", "brush_radius_px", "visible_share", "brush_tolerance", "partition_q", "walk_beta",
+CLASSIFICATION_KEYS = ("method", "brush_radius_px", "visible_share", "brush_tolerance", "partition_q", "context_q", "walk_beta",
                        "walk_prior", "mode", "theta", "sigma", "srm_q", "srm_coarse_q", "fill_unseeded")
 
 
@@ -141,6 +141,9 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
         description="Region graph: brush rays whose colour differs more from the clicked pixel's label nothing")
     partition_q: bpy.props.FloatProperty(name="Partition Q", default=CLASSIFICATION["partition_q"], min=1.0,
                                          max=65536.0, description="Region graph: Q of the merging into regions")
+    context_q: bpy.props.FloatProperty(name="Context Q", default=CLASSIFICATION["context_q"], min=0.0, max=65536.0,
+                                       description="Region graph: Q of the coarser merging a click's votes spread over "
+                                                   "(0: none)")
     walk_beta: bpy.props.FloatProperty(name="Contrast scale", default=CLASSIFICATION["walk_beta"], min=0.01, max=100.0,
                                        description="Region graph: edge weights fall with contrast over this scale")
     walk_prior: bpy.props.FloatProperty(name="Prior", default=CLASSIFICATION["walk_prior"], min=1e-4, max=10.0,

@@ -40,6 +40,9 @@ struct ClassificationParams {
   // 2,048 measured best on the TotalSegmentator CTs with simulated users
   // (tests/bench/simulated_users.py; 1,024 merges thin muscle into fat, 8,192 fragments).
   double partition_q = 2048;
+  // Region graph: Q of a coarser merging whose regions carry a click's votes, as a prior, to the
+  // whole coarse region (0: none).
+  double context_q = 256;
   float min_observed_alpha = 0.05f;  // a ray seeing less gives no labeled point
   // A click's bundle of rays: every pixel centre within this radius (DESIGN 4: "a few
   // pixels"). The caller casts the rays (brush_rays or the host's view); kept here so that
@@ -114,7 +117,7 @@ class Classification {
   std::vector<MarkSummary> summaries_;
   std::unique_ptr<RegionMerging> merging_;  // channels cached across runs
   std::unique_ptr<RegionGraph> graph_;      // the partition and its graph, cached across runs
-  double graph_q_ = 0;
+  double graph_q_ = 0, graph_context_q_ = 0;
 };
 
 }  // namespace sinew

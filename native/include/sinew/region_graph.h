@@ -26,6 +26,10 @@ struct RegionGraph {
   std::vector<std::int32_t> neighbour;
   std::vector<std::uint32_t> faces;
   std::vector<float> contrast;
+  // Per region: the region of a coarser partition it lies in (its first voxel's), the context a
+  // click's vote spreads through; empty when none was given.
+  std::vector<std::int32_t> coarse;
+  std::size_t coarse_regions = 0;
   std::size_t regions() const { return size.size(); }
 };
 
@@ -64,10 +68,12 @@ struct RandomWalkResult {
 };
 
 // Class probabilities of every region. A region with votes is a boundary node holding its
-// normalised votes; the others solve (L + prior n D) x = W_ub x_b + prior n p, with p the class
-// models' likelihood of the region's mean (normalised over the classes). Throws sinew::Error
-// without votes, on a vote outside the graph or the columns, or on bad parameters.
+// normalised votes; the others solve (L + prior n I) x = W_ub x_b + prior n p, with p the class
+// models' likelihood of the region's mean times its `context` weight (regions x classes, row
+// major, > 0; empty: none), normalised over the classes. Throws sinew::Error without votes, on
+// a vote outside the graph or the columns, or on bad parameters.
 RandomWalkResult random_walk(const RegionGraph& graph, const std::vector<RegionVote>& votes,
-                             const std::vector<ClassModel>& models, const RandomWalkParams& params = {});
+                             const std::vector<ClassModel>& models, const std::vector<double>& context = {},
+                             const RandomWalkParams& params = {});
 
 }  // namespace sinew
