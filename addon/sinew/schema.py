@@ -37,6 +37,13 @@ def _value_range(v, f):
 
 # The native classifier's parameters (Classification.configure) and what each may hold.
 CLASSIFICATION_FIELDS = {
+    "method": lambda v, f: string(v, f, ("region_graph", "seeded_merging")),
+    "visible_share": _range(1e-3, 1.0),
+    "brush_tolerance": _range(0.0, 2.0),
+    "partition_q": _range(1e-3, 1e9),
+    "context_q": _range(0.0, 1e9),
+    "walk_beta": _range(1e-6, 1e6),
+    "walk_prior": _range(1e-9, 1e6),
     "mode": lambda v, f: string(v, f, ("multiclass", "paper")),
     "theta": _range(1e-6, 1.0),
     "sigma": _range(1e-6, 10.0),

@@ -142,6 +142,8 @@ ClassificationResult Classification::run() {
   if (!(params_.visible_share > 0 && params_.visible_share <= 1))
     throw Error("classification: visible_share must lie in (0, 1]");
   if (!(params_.brush_tolerance >= 0)) throw Error("classification: brush_tolerance must be >= 0");
+  if (!(params_.partition_q > 0)) throw Error("classification: partition_q must be positive");
+  if (!(params_.context_q >= 0)) throw Error("classification: context_q must be >= 0 (0: no context)");
   ClassificationResult res = params_.method == ClassificationMethod::RegionGraph ? run_region_graph()
                                                                                    : run_seeded_merging();
   for (auto l : res.labels)

@@ -1,0 +1,57 @@
+"""Floors of the simulated-user benchmark (tests/bench/simulated_users.py, issue 11), at default
+settings, on a few randomised users: the full benchmark (20 users per protocol) is in
+docs/benchmarks.md. Each floor lies below what those 20 users measured and above what the
+paper's method (seeded merging) reaches, so it fails if the default method broke."""
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
+import simulated_users as S  # noqa: E402
+
+USERS = 6
+# After the correction round, mean over the users (20-user means in docs/benchmarks.md).
+FLOORS = {
+    "limb_phantom": {"air": 0.95, "skin": 0.7, "fat": 0.9, "muscle": 0.85, "bone": 0.45},
+    "example_ct_sm": {"skeletal_muscle": 0.5, "subcutaneous_fat": 0.45, "bone": 0.45, "liver": 0.25},
+}
+# Floors at about the 0.1 % quantile of a 6-user mean, bootstrapped from the 20-user runs.
+# Regions where the default beats the paper's method in almost every draw of 5 users.
+BEATS_PAPER = {"limb_phantom": ["air", "skin", "fat", "muscle", "bone"],
+               "example_ct_sm": ["skeletal_muscle", "subcutaneous_fat", "liver"]}
+PROTOCOL = {"limb_phantom": "mixed", "example_ct_sm": "front_side"}
+
+
+@pytest.fixture(scope="module", params=list(FLOORS))
+def users(request):
+    name = request.param
+    if name != "limb_phantom" and not os.path.exists(os.path.join(S.DATA, "raw", "example_ct_sm.nhdr")):
+        pytest.skip("TotalSegmentator example data not present")
+    data = S.DATASETS[name]()
+    seeds = np.random.default_rng().integers(0, 10_000, USERS)  # fresh users every run
+    return name, [S.run_user(data, PROTOCOL[name], int(s), ["default", "paper"]) for s in seeds]
+
+
+def test_mean_dice_floors_at_default_settings(users):
+    name, us = users
+    for region, floor in FLOORS[name].items():
+        mean = np.mean([u["default"]["after"][region] for u in us])
+        assert mean >= floor, f"{name} {region}: mean Dice {mean:.3f} < {floor} (seeds {[u['seed'] for u in us]})"
+
+
+def test_every_body_voxel_ends_with_a_region(users):
+    _, us = users
+    for u in us:
+        for stage in ("before", "after"):
+            assert u["default"][stage]["_unclassified_body"] == 0.0
+            assert u["user"]["brush"] in range(1, 7)
+
+
+def test_the_default_beats_the_papers_method(users):
+    name, us = users
+    for region in BEATS_PAPER[name]:
+        default = np.mean([u["default"]["after"][region] for u in us])
+        paper = np.mean([u["paper"]["after"][region] for u in us])
+        assert default > paper, f"{name} {region}: default {default:.3f}, paper {paper:.3f}"
