@@ -82,6 +82,25 @@ def mark_anchor(volume, mark, transfer_function):
     return _index_point_to_world(volume, np.array([i, j, k], dtype=float))
 
 
+# The last native classifier, kept for the next classification of the same volume with the same
+# regions and parameters: it holds the region graph (the volume cut into regions), which a click
+# in Blender would otherwise recompute (seconds on a leg CT, against a fraction of a second for
+# the random walk). One entry: a front end works on one CT at a time.
+_LAST = {}
+
+
+def _classifier(volume, ids, params):
+    key = (id(volume), tuple(ids), json.dumps(params, sort_keys=True))
+    if _LAST.get("key") == key and _LAST.get("volume") is volume:
+        native = _LAST["native"]
+        native.clear_marks()
+        return native
+    _LAST.clear()
+    native = Classification(volume, ids, **params)
+    _LAST.update(key=key, volume=volume, native=native)
+    return native
+
+
 def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=None, with_confidence=False):
     """Classify `volume` from marks; returns ((z, y, x) uint8 labels, report dict), or with
     `with_confidence` (labels, confidence, report): confidence (z, y, x) uint8, 255 times the
@@ -105,7 +124,7 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
     if not marks:
         raise SinewError("classification: there are no marks (mark at least two regions)")
 
-    native = Classification(volume, ids, **p)
+    native = _classifier(volume, ids, p)
     tf_index = {None: native.add_transfer_function(transfer_function)}
     summaries = []
     for i, mark in enumerate(marks):

@@ -271,6 +271,8 @@ void bind_classification(py::module_& m) {
            py::arg("region"), py::arg("origins"), py::arg("directions"), py::arg("transfer_function") = 0,
            "Add a mark: world rays with a region id; returns its sample counts.")
       .def_property_readonly("mark_count", &Classification::mark_count)
+      .def("clear_marks", &Classification::clear_marks,
+           "Forget marks and transfer functions; the merging channels and region graph stay cached.")
       .def("run", [](Classification& c) {
              ClassificationResult r;
              {

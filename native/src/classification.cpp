@@ -34,6 +34,12 @@ Classification::Classification(std::shared_ptr<const Volume> volume, std::vector
   if (regions_.size() < 2) throw Error("classification: at least two regions are needed");
 }
 
+void Classification::clear_marks() {
+  marks_.clear();
+  summaries_.clear();
+  tfs_.clear();
+}
+
 int Classification::add_transfer_function(const TransferFunction& tf) {
   tfs_.push_back(tf);
   return int(tfs_.size()) - 1;

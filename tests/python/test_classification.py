@@ -192,3 +192,17 @@ def test_session_presets_through_the_session_resolver(demo_ct, tmp_path):
         assert report["regions"][name]["seeds"] > 0
         assert report["regions"][name]["voxels"] > 0
     json.dumps(report)  # report.json-ready
+
+
+def test_one_more_click_reuses_the_region_graph(phantom):
+    """A re-classification of the same volume (one more mark) does not cut the volume again and
+    gives what a fresh classifier gives."""
+    volume, _ = phantom
+    tf = tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"])
+    marks = P.marks()
+    C.classify(volume, tf, P.REGIONS, marks[:-1], resolve_tf=tf_from_spec)
+    labels, report = C.classify(volume, tf, P.REGIONS, marks, resolve_tf=tf_from_spec)
+    fresh = sinew.Volume(np.array(volume.values), np.asarray(volume.index_to_world), "HU")
+    again, report2 = C.classify(fresh, tf, P.REGIONS, marks, resolve_tf=tf_from_spec)
+    assert report["timings_s"]["merging"] < 1e-3 < report2["timings_s"]["merging"]
+    np.testing.assert_array_equal(labels, again)

@@ -92,6 +92,10 @@ class Classification {
   // unknown region or transfer function, or when no ray sees anything of the volume.
   MarkSummary add_mark(int region, const std::vector<Ray>& world_rays, int transfer_function = 0);
   std::size_t mark_count() const { return marks_.size(); }
+  // Forgets the marks and transfer functions; the merging channels and the region graph stay
+  // cached, so a front end that re-adds all its marks after each click re-classifies without
+  // cutting the volume again.
+  void clear_marks();
   ClassificationParams& params() { return params_; }
   const Volume& volume() const { return *volume_; }
 
