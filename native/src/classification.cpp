@@ -202,17 +202,8 @@ ClassificationResult Classification::run_region_graph() {
     RegionMergingParams mp = params_.merging;
     mp.q = params_.partition_q;
     auto [map, count] = rm.partition(mp);
-    std::vector<std::int32_t> coarse(count, -1);
-    std::size_t coarse_count = 0;
-    if (params_.context_q > 0) {
-      mp.q = params_.context_q;
-      const auto [cmap, ccount] = rm.partition(mp);
-      for (std::size_t i = 0; i < map.size(); ++i)
-        if (map[i] >= 0 && coarse[map[i]] < 0) coarse[map[i]] = cmap[i];
-      coarse_count = ccount;
-    }
     graph_ = std::make_unique<RegionGraph>(region_graph(*volume_, std::move(map), count));
-    if (coarse_count) graph_->coarse = std::move(coarse), graph_->coarse_regions = coarse_count;
+    if (params_.context_q > 0) merge_coarse(*graph_, params_.context_q, res.value_range);
     graph_q_ = params_.partition_q;
     graph_context_q_ = params_.context_q;
   }

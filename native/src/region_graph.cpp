@@ -6,6 +6,7 @@
 
 #include <sinew/error.h>
 #include <sinew/region_graph.h>
+#include <sinew/region_merging.h>
 
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
@@ -107,6 +108,56 @@ RegionGraph region_graph(const Volume& v, VoxelVector<std::int32_t> region, std:
   }
   g.region = std::move(region);
   return g;
+}
+
+void merge_coarse(RegionGraph& g, double q, std::array<float, 2> range) {
+  if (!(q > 0)) throw Error("region graph: the coarse Q must be positive");
+  if (!(range[1] > range[0])) throw Error("region graph: the coarse value range must be increasing");
+  const std::size_t R = g.regions();
+  const double scale = 255.0 / (double(range[1]) - double(range[0]));
+  std::vector<double> mean(R), size(R);
+  double voxels = 0;
+  for (std::size_t r = 0; r < R; ++r) {
+    mean[r] = std::clamp((g.mean[r] - range[0]) * scale, 0.0, 255.0);
+    voxels += size[r] = g.size[r];
+  }
+  struct Edge {
+    double key;
+    std::int32_t a, b;
+  };
+  std::vector<Edge> edges;
+  for (std::size_t r = 0; r < R; ++r)
+    for (std::int64_t e = g.start[r]; e < g.start[r + 1]; ++e)
+      if (std::size_t(g.neighbour[e]) > r)
+        edges.push_back({std::abs(mean[r] - mean[g.neighbour[e]]), std::int32_t(r), g.neighbour[e]});
+  std::sort(edges.begin(), edges.end(), [](const Edge& x, const Edge& y) {
+    return x.key != y.key ? x.key < y.key : (x.a != y.a ? x.a < y.a : x.b < y.b);
+  });
+  std::vector<std::int32_t> parent(R);
+  for (std::size_t r = 0; r < R; ++r) parent[r] = std::int32_t(r);
+  auto find = [&](std::int32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (const Edge& e : edges) {
+    std::int32_t a = find(e.a), b = find(e.b);
+    if (a == b || size[a] == 0 || size[b] == 0) continue;
+    const double d = mean[a] - mean[b];
+    if (d * d > srm_b2(size[a], q, voxels) + srm_b2(size[b], q, voxels)) continue;
+    if (size[a] < size[b]) std::swap(a, b);
+    mean[a] = (mean[a] * size[a] + mean[b] * size[b]) / (size[a] + size[b]);
+    size[a] += size[b];
+    parent[b] = a;
+  }
+  g.coarse.assign(R, -1);
+  std::vector<std::int32_t> index(R, -1);
+  std::int32_t count = 0;
+  for (std::size_t r = 0; r < R; ++r) {
+    const std::int32_t root = find(std::int32_t(r));
+    if (index[root] < 0) index[root] = count++;
+    g.coarse[r] = index[root];
+  }
+  g.coarse_regions = std::size_t(count);
 }
 
 RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>& votes,

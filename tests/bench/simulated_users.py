@@ -17,7 +17,9 @@ Scores are Dice per region against the references in ../shared/data/totalseg_abd
 labels are scored, fat = -190..-30 HU outside every labeled structure), and the limb phantom.
 Methods: the default classification, the paper's method (harmonic classifier in RGB space,
 seeded region merging), a transfer-function-only baseline (each voxel takes the clicked region
-whose clicked HU median is nearest) and an HU-threshold oracle (bands from the reference).
+whose clicked HU median is nearest), scikit-image's random_walker seeded with the voxels the
+clicks label (method random_walker; slow, run it on few users) and an HU-threshold oracle (bands
+from the reference).
 
 Usage: python3 tests/bench/simulated_users.py [--users N] [--datasets a,b] [--methods m,n]
        [--out FILE.json]      (SINEW_ADDON_DIR=BUILD/addon; build/addon by default)
@@ -397,6 +399,8 @@ def classify(data, marks, method):
         labels, report = C.classify(data.volume, default_tf, data.regions, marks, PAPER, resolve_tf=tf_native)
     elif method == "transfer_function_only":
         labels, report = tf_only(data, marks), {}
+    elif method == "random_walker":
+        labels, report = skimage_random_walker(data, marks), {}
     else:
         raise ValueError(method)
     return labels, report
@@ -419,6 +423,23 @@ def tf_only(data, marks):
     ids = sorted(med)
     centres = np.array([np.median(med[i]) for i in ids])
     return np.array(ids, np.uint8)[np.argmin(np.abs(hu[:, None] - centres[None]), 1)].reshape(data.hu.shape)
+
+
+def skimage_random_walker(data, marks):
+    """scikit-image's random_walker (mode cg_j, beta 130, values scaled from the CT window to
+    [0, 1] as in compare_random_walker.py) seeded with the voxels the clicks label (each brush
+    ray's visible samples, the samples the default's votes come from; a later click wins)."""
+    from skimage.segmentation import random_walker
+
+    markers = np.zeros(data.hu.shape, np.int32)
+    flat = markers.reshape(-1)
+    for m in marks:
+        tf = tf_native(m["transfer_function"])
+        for o, d in zip(*C.mark_rays(m, data.volume, m["brush_radius_px"])):
+            r = sinew.sample_ray(data.volume, tf, o, d)
+            flat[[r["voxels"][i] for i in r["visible"]]] = m["region"]
+    scaled = (np.clip(data.hu, *WINDOW) - WINDOW[0]) / (WINDOW[1] - WINDOW[0])
+    return random_walker(scaled, markers, beta=130, mode="cg_j").astype(np.uint8)
 
 
 def view_of_mark(data, mark):

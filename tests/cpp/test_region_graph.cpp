@@ -119,3 +119,21 @@ TEST(RaySampling, VisibleSamplesAreTheOnesCarryingTheComposite) {
   EXPECT_GE(carried, 0.5 * r.observed[3] - 1e-6);
   EXPECT_LT(r.samples.front().voxel % 40, 20);  // the faint slab was sampled
 }
+
+TEST(RegionGraph, CoarseMergingJoinsRegionsOfOneTissueOnly) {
+  // Two tissues (0 and 200) in noisy slabs, cut finely: the coarse merging of the graph gives
+  // each tissue's regions one coarse region, and the two tissues two.
+  const Volume v = noisy_slabs({0, 0, 200, 200}, 5, 6, 9, 12, 12);
+  const RegionMerging rm(v, -50, 250);
+  RegionMergingParams fine;
+  fine.q = 65536;
+  auto [map, count] = rm.partition(fine);
+  RegionGraph g = region_graph(v, std::move(map), count);
+  ASSERT_GT(g.regions(), 4u);
+  merge_coarse(g, 64, {-50, 250});
+  EXPECT_EQ(g.coarse_regions, 2u);
+  for (std::int64_t i = 0; i < v.dims[0]; ++i)
+    EXPECT_EQ(g.coarse[g.region[v.index(i, 5, 5)]], g.coarse[g.region[v.index(i < 10 ? 0 : 19, 0, 0)]]) << i;
+  EXPECT_NE(g.coarse[g.region[v.index(0, 0, 0)]], g.coarse[g.region[v.index(19, 0, 0)]]);
+  EXPECT_THROW(merge_coarse(g, 0, {-50, 250}), Error);
+}

@@ -40,9 +40,11 @@ struct ClassificationParams {
   // 2,048 measured best on the TotalSegmentator CTs with simulated users
   // (tests/bench/simulated_users.py; 1,024 merges thin muscle into fat, 8,192 fragments).
   double partition_q = 2048;
-  // Region graph: Q of a coarser merging whose regions carry a click's votes, as a prior, to the
-  // whole coarse region (0: none).
-  double context_q = 256;
+  // Region graph: Q of a coarser merging of the graph's regions (merge_coarse) whose regions
+  // carry a click's votes, as a prior, to the whole coarse region (0: none). 512-2048 measured
+  // alike on the simulated users; merging the graph, not the voxels, keeps the peak memory at
+  // the partition's.
+  double context_q = 1024;
   float min_observed_alpha = 0.05f;  // a ray seeing less gives no labeled point
   // A click's bundle of rays: every pixel centre within this radius (DESIGN 4: "a few
   // pixels"). The caller casts the rays (brush_rays or the host's view); kept here so that

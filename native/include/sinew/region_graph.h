@@ -10,6 +10,7 @@
 #include <sinew/memory.h>
 #include <sinew/volume.h>
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -26,8 +27,8 @@ struct RegionGraph {
   std::vector<std::int32_t> neighbour;
   std::vector<std::uint32_t> faces;
   std::vector<float> contrast;
-  // Per region: the region of a coarser partition it lies in (its first voxel's), the context a
-  // click's vote spreads through; empty when none was given.
+  // Per region: the region of a coarser partition it lies in (merge_coarse), the context a
+  // click's vote spreads through; empty when none was made.
   std::vector<std::int32_t> coarse;
   std::size_t coarse_regions = 0;
   std::size_t regions() const { return size.size(); }
@@ -36,6 +37,12 @@ struct RegionGraph {
 // The graph of a partition: `region` holds a region index per voxel (0..count-1, -1 for voxels
 // that belong to none), e.g. RegionMerging::partition's.
 RegionGraph region_graph(const Volume& volume, VoxelVector<std::int32_t> region, std::size_t count);
+
+// A coarser partition of the graph's regions: statistical region merging (Nock, Nielsen 2004)
+// over the graph instead of the voxels, regions visited by increasing difference of their mean
+// values, quantised to 256 levels over value_range, merged while the SRM predicate at `q`
+// holds. Fills graph.coarse and graph.coarse_regions; needs no per-voxel memory.
+void merge_coarse(RegionGraph& graph, double q, std::array<float, 2> value_range);
 
 struct RandomWalkParams {
   // Edge weight faces * exp(-(contrast / (beta * s))^2), s the median contrast over the graph's
