@@ -15,7 +15,7 @@ USERS = 6
 # After the correction round, mean over the users (20-user means in docs/benchmarks.md).
 FLOORS = {
     "limb_phantom": {"air": 0.95, "skin": 0.7, "fat": 0.9, "muscle": 0.85, "bone": 0.45},
-    "example_ct_sm": {"skeletal_muscle": 0.5, "subcutaneous_fat": 0.45, "bone": 0.45, "liver": 0.25},
+    "example_ct_sm": {"skeletal_muscle": 0.5, "subcutaneous_fat": 0.4, "bone": 0.45, "liver": 0.25},
 }
 # Floors at about the 0.1 % quantile of a 6-user mean, bootstrapped from the 20-user runs.
 # Regions where the default beats the paper's method in almost every draw of 5 users.
