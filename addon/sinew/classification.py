@@ -83,8 +83,30 @@ def mark_anchor(volume, mark, transfer_function):
     return _index_point_to_world(volume, np.array([i, j, k], dtype=float))
 
 
-def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=None):
-    """Classify `volume` from marks; returns ((z, y, x) uint8 labels, report dict).
+# The last native classifier, kept for the next classification of the same volume with the same
+# regions and parameters: it holds the region graph (the volume cut into regions), which a click
+# in Blender would otherwise recompute (seconds on a leg CT, against a fraction of a second for
+# the random walk). One entry: a front end works on one CT at a time.
+_LAST = {}
+
+
+def _classifier(volume, ids, params):
+    key = (id(volume), tuple(ids), json.dumps(params, sort_keys=True))
+    if _LAST.get("key") == key and _LAST.get("volume") is volume:
+        native = _LAST["native"]
+        native.clear_marks()
+        return native
+    _LAST.clear()
+    native = Classification(volume, ids, **params)
+    _LAST.update(key=key, volume=volume, native=native)
+    return native
+
+
+def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=None, with_confidence=False):
+    """Classify `volume` from marks; returns ((z, y, x) uint8 labels, report dict), or with
+    `with_confidence` (labels, confidence, report): confidence (z, y, x) uint8, 255 times the
+    winning class probability of each voxel (method region_graph; seeded_merging: 255 where
+    labeled, 0 where not).
 
     transfer_function: the native TransferFunction of marks without their own.
     regions: [{"id", "name", ...}]; marks: session-file marks (DESIGN section 9), each
@@ -103,7 +125,7 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
     if not marks:
         raise SinewError("classification: there are no marks (mark at least two regions)")
 
-    native = Classification(volume, ids, **p)
+    native = _classifier(volume, ids, p)
     tf_index = {None: native.add_transfer_function(transfer_function)}
     summaries = []
     for i, mark in enumerate(marks):
@@ -127,7 +149,9 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
     labels, rep = native.run()
     t_done = time.perf_counter()
 
+    confidence = rep.pop("confidence")
     report = {
+        "method": p["method"],
         "mode": p["mode"],
         "parameters": p,
         "marks": summaries,
@@ -137,6 +161,8 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
         "dense_graph": rep["dense_graph"],
         "graph_edges": rep["graph_edges"],
         "srm_regions": rep["srm_regions"],
+        "boundary_regions": rep["boundary_regions"],
+        "value_range": list(rep["value_range"]),
         "unclassified_voxels": rep["unclassified_voxels"],
         "regions": {
             names[i]: {"id": i,
@@ -152,7 +178,7 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
             "total": t_done - t_start,
         },
     }
-    return labels, report
+    return (labels, confidence, report) if with_confidence else (labels, report)
 
 
 def label_volume(labels, like):
@@ -173,13 +199,14 @@ def classify_session(session, volume, transfer_function, out_dir=None, resolve_t
     """The session runner's classification stage.
 
     Returns (label Volume in the CT's index space and transform, report dict). With
-    `out_dir`, also writes `labels.vdb` there (the report is the caller's to merge into
-    report.json); `folder` is where it will stand (default out_dir), which its source path is
-    relative to. With output.export "label_map", also the label maps for medical tools
-    (exports.write_label_maps; their paths in the report's `label_maps`).
+    `out_dir`, also writes `labels.vdb` and `confidence.vdb` there (the report is the caller's
+    to merge into report.json); `folder` is where they will stand (default out_dir), which their
+    source paths are relative to. With output.export "label_map", also the label maps for medical
+    tools (exports.write_label_maps; their paths in the report's `label_maps`).
     """
-    labels, report = classify(volume, transfer_function, session.get("regions", []),
-                              session.get("marks", []), session.get("classification"), resolve_tf)
+    labels, confidence, report = classify(volume, transfer_function, session.get("regions", []),
+                                          session.get("marks", []), session.get("classification"), resolve_tf,
+                                          with_confidence=True)
     vol = label_volume(labels, volume)
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
@@ -189,4 +216,15 @@ def classify_session(session, volume, transfer_function, out_dir=None, resolve_t
         report["labels_path"] = path
         if "label_map" in session.get("output", {}).get("export", []):
             report["label_maps"] = exports.write_label_maps(out_dir, vol, volume, session.get("regions", []))
+        report["confidence_path"] = os.path.join(out_dir, "confidence.vdb")
+        write_confidence(report["confidence_path"], confidence, volume, io.source_name(volume.source, folder or out_dir),
+                         session.get("output", {}).get("units", io.DEFAULT_UNITS))
     return vol, report
+
+
+def write_confidence(path, confidence, like, source="", units=io.DEFAULT_UNITS):
+    """confidence.vdb: the fog grid `confidence`, the winning class probability per voxel (0..1),
+    in the index space and transform of `like` (the CT), as labels.vdb is written."""
+    grid = Volume((confidence.astype(np.float32) / 255.0), np.asarray(like.index_to_world), "")
+    write_vdb(path, [("confidence", grid, 0.0, "fog")],
+              {"generator": "sinew classification", "source": source, "units": units}, io.world_scale(units))

@@ -93,9 +93,11 @@ def _run_stages(session, base_dir, out, stage, log):
         if "label_maps" in creport:
             creport["label_maps"] = {k: final(v) for k, v in creport["label_maps"].items()}
             report["outputs"].update({f"label_map_{k}": v for k, v in creport["label_maps"].items()})
+        creport["confidence_path"] = final(creport["confidence_path"])
         report["classification"] = creport
         report["timings_s"]["classification"] = creport["timings_s"]["total"]
         report["outputs"]["labels"] = creport["labels_path"]
+        report["outputs"]["confidence"] = creport["confidence_path"]
         counts = ", ".join(f"{n} {r['voxels']}" for n, r in creport["regions"].items())
         log(f"sinew: classified in {creport['timings_s']['total']:.2f} s: {counts} voxels")
 
