@@ -182,7 +182,9 @@ def test_classification_parameters_round_trip_through_a_session_file(marked, tmp
     """Every parameter of the Parameters panel is saved in the session and comes back."""
     from sinew.blender.properties import CLASSIFICATION_KEYS
     scene, _ = marked
-    changed = {"mode": "paper", "theta": 0.3, "sigma": 0.2, "srm_q": 512.0, "srm_coarse_q": 128.0,
+    changed = {"method": "seeded_merging", "visible_share": 0.7, "brush_tolerance": 0.2, "partition_q": 700.0,
+               "context_q": 300.0, "walk_beta": 2.5, "walk_prior": 0.2,
+               "mode": "paper", "theta": 0.3, "sigma": 0.2, "srm_q": 512.0, "srm_coarse_q": 128.0,
                "brush_radius_px": 5.0, "fill_unseeded": True}
     assert set(changed) == set(CLASSIFICATION_KEYS)
     for k, v in changed.items():
