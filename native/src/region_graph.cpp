@@ -220,12 +220,15 @@ RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>
   const double scale = 1.0 / (p.beta * s);
 
   // Class likelihood of each region's mean times its context weight, normalised over the
-  // classes (in log space, so a region far from every model still prefers the nearest).
+  // classes (in log space). The likelihood is a Cauchy's, not a Gaussian's: a region far from
+  // every model (partial-volume voxels between air and fat) then weighs the classes nearly
+  // alike and takes its class from its neighbours, where a Gaussian hands it to the widest
+  // model (bone) -- on the leg CT 49,000 voxels of the skin's surface were labeled bone.
   auto prior_of = [&](std::size_t r, double* out) {
     double best = -std::numeric_limits<double>::infinity();
     for (int k = 0; k < m; ++k) {
       const double var = models[k].sd * models[k].sd + s * s, d = g.mean[r] - models[k].mean;
-      out[k] = -0.5 * d * d / var - 0.5 * std::log(var) + (context.empty() ? 0.0 : std::log(context[r * m + k]));
+      out[k] = -std::log1p(d * d / var) - 0.5 * std::log(var) + (context.empty() ? 0.0 : std::log(context[r * m + k]));
       best = std::max(best, out[k]);
     }
     double sum = 0;

@@ -137,3 +137,19 @@ TEST(RegionGraph, CoarseMergingJoinsRegionsOfOneTissueOnly) {
   EXPECT_NE(g.coarse[g.region[v.index(0, 0, 0)]], g.coarse[g.region[v.index(19, 0, 0)]]);
   EXPECT_THROW(merge_coarse(g, 0, {-50, 250}), Error);
 }
+
+TEST(RegionGraph, ARegionFarFromEveryModelTakesItsNeighboursClassNotTheWidestModels) {
+  // Air - surface - fat - bone: the surface region holds partial-volume voxels between air and
+  // fat, far from every class model; bone's model is wide (cortex and marrow). The surface must
+  // take the class of a neighbour, not bone's (a Gaussian likelihood gives it bone).
+  RegionGraph g;
+  g.size = {1000, 200, 1000, 1000};
+  g.mean = {-1000, -500, -100, 700};
+  g.start = {0, 1, 3, 5, 6};
+  g.neighbour = {1, 0, 2, 1, 3, 2};
+  g.faces = {10, 10, 10, 10, 100, 100};
+  g.contrast.assign(6, 100.0f);
+  const RandomWalkResult w = random_walk(g, {{0, 0, 1.0}, {2, 1, 1.0}, {3, 2, 1.0}}, {{-1000, 10}, {-100, 15}, {700, 400}});
+  EXPECT_NE(w.winner[1], 2);
+  EXPECT_GE(w.winner[1], 0);
+}

@@ -61,7 +61,7 @@ struct RegionVote {
   double weight;
 };
 
-// Class model: a Gaussian of the values of the samples clicked for the class (centre and
+// Class model: a Cauchy distribution of the values of the samples clicked for the class (centre and
 // spread; the classification gives robust ones, the weighted median and scaled MAD).
 struct ClassModel {
   double mean = 0, sd = 0;
