@@ -248,6 +248,13 @@ void bind_modeling(py::module_& m) {
   m.def("check_muscle_penetration", &check_muscle_penetration, py::arg("spec"), py::arg("shape"), py::arg("labels"),
         py::arg("allowed_ids"), py::call_guard<py::gil_scoped_release>());
 
+  py::class_<ShrinkResult>(m, "ShrinkResult")
+      .def_readonly("spec", &ShrinkResult::spec)
+      .def_readonly("check", &ShrinkResult::check)
+      .def_readonly("rounds", &ShrinkResult::rounds);
+  m.def("shrink_to_fit", &shrink_to_fit, py::arg("spec"), py::arg("labels"), py::arg("allowed_ids"),
+        py::arg("rounds") = 6, py::call_guard<py::gil_scoped_release>());
+
   py::class_<RegionContext>(m, "RegionContext")
       .def_readonly("voxel_count", &RegionContext::voxel_count)
       .def_readonly("centroid", &RegionContext::centroid)

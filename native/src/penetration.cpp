@@ -3,6 +3,7 @@
 #include "label_lookup.h"
 #include "message.h"
 
+#include <sinew/contour.h>
 #include <sinew/error.h>
 #include <sinew/penetration.h>
 
@@ -161,6 +162,39 @@ PenetrationResult check_muscle_penetration(const MuscleSpec& spec, const MuscleS
   }
   finish(spec, res);
   return res;
+}
+
+ShrinkResult shrink_to_fit(const MuscleSpec& spec, const Volume& labels, const std::vector<int>& allowed_ids,
+                           int rounds) {
+  if (rounds < 1) throw Error("shrink to fit: rounds must be >= 1");
+  // The narrowest a cross-section is made (of its drawn half-width): a muscle squeezed thinner
+  // than this is not the muscle the user drew, and its axis is what collides.
+  constexpr double kMinFraction = 0.15;
+  constexpr int kEase = 2;  // stations each side a shrink spreads to, so the refit has no notch
+  ShrinkResult res{spec, {}, 0};
+  for (;; ++res.rounds) {
+    const MuscleShape sh = build_shape(res.spec);
+    res.check = check_muscle_penetration(res.spec, sh, labels, allowed_ids);
+    if (res.check.ok || res.rounds == rounds) return res;
+    const int n = sh.stations();
+    std::vector<double> f(n, 1.0);
+    for (int i = 0; i < n; ++i)
+      if (sh.half_width[i] > 0) f[i] = std::min(1.0, res.check.safe_half_width[i] / sh.half_width[i]);
+    // Later rounds shrink a little past the safe width: the refit smooths the sides outwards.
+    const double margin = res.rounds == 0 ? 1.0 : 0.92;
+    std::vector<Eigen::Vector3d> a(n), b(n);
+    for (int i = 0; i < n; ++i) {
+      double fi = 1.0;
+      for (int j = std::max(0, i - kEase); j <= std::min(n - 1, i + kEase); ++j) fi = std::min(fi, f[j]);
+      if (fi < 1.0) fi = std::max(kMinFraction, fi * margin);
+      a[i] = sh.axis[i] + fi * (sh.side_a[i] - sh.axis[i]);
+      b[i] = sh.axis[i] + fi * (sh.side_b[i] - sh.axis[i]);
+    }
+    res.spec.contour_a = fit_contour(res.spec.contour_a.plane, a, int(res.spec.contour_a.curve.control_points().size()),
+                                     "the shrunk contour a of '" + spec.name + "'");
+    res.spec.contour_b = fit_contour(res.spec.contour_b.plane, b, int(res.spec.contour_b.curve.control_points().size()),
+                                     "the shrunk contour b of '" + spec.name + "'");
+  }
 }
 
 }  // namespace sinew

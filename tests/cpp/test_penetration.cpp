@@ -108,3 +108,47 @@ TEST(Penetration, MuscleOutsideTheVolumeIsAnError) {
   // Outside counts as a collision in the check itself.
   EXPECT_FALSE(check_muscle_penetration(m, build_shape(m), v, {kMuscle}).ok);
 }
+
+TEST(Penetration, ShrinkToFitClearsTheRodAndKeepsTheStationsAwayFromIt) {
+  MuscleSpec m = test::spindle(50, 41, Eigen::Vector3d(30, 30, 10));
+  const MuscleShape before = build_shape(m);
+  const Volume bone = cylinder_mask(48.0);
+  ASSERT_FALSE(check_muscle_penetration(m, before, bone, {kMuscle}).ok);
+  const ShrinkResult fit = shrink_to_fit(m, bone, {kMuscle});
+  EXPECT_TRUE(fit.check.ok) << fit.check.message;
+  EXPECT_GE(fit.rounds, 1);
+  const MuscleShape after = build_shape(fit.spec);
+  EXPECT_TRUE(check_muscle_penetration(fit.spec, after, bone, {kMuscle}).ok);
+  ASSERT_EQ(after.stations(), before.stations());
+  EXPECT_EQ(fit.spec.contour_a.curve.control_points().size(), m.contour_a.curve.control_points().size());
+  double narrowed_near = 1.0, kept_far = 0.0;
+  for (int i = 1; i + 1 < after.stations(); ++i) {
+    const double ratio = after.half_width[i] / before.half_width[i];
+    const double z = before.axis[i].z();
+    if (z > 50 && z < 70) narrowed_near = std::min(narrowed_near, ratio);
+    if (z < 25 || z > 95) kept_far = std::max(kept_far, ratio);
+  }
+  EXPECT_LT(narrowed_near, 0.95);  // narrowed beside the rod (its face at x = 43, the side at 45)
+  EXPECT_GT(kept_far, 0.9);        // and not everywhere
+  // Nothing to shrink: the spec comes back as given.
+  const ShrinkResult same = shrink_to_fit(m, cylinder_mask(70.0), {kMuscle});
+  EXPECT_TRUE(same.check.ok);
+  EXPECT_EQ(same.rounds, 0);
+  EXPECT_EQ(same.spec.contour_a.curve.control_points(), m.contour_a.curve.control_points());
+}
+
+TEST(Penetration, ShrinkToFitCannotMoveAnAxisThatLeavesTheRegion) {
+  // The muscle cylinder is cut by a slab of bone at z 50..60 that the axis crosses: no
+  // half-width clears it, and the result says where it still collides.
+  Volume cut = cylinder_mask(70.0);
+  for (std::int64_t k = 50; k <= 60; ++k)
+    for (std::int64_t j = 0; j < 60; ++j)
+      for (std::int64_t i = 0; i < 60; ++i) cut.values[cut.index(i, j, k)] = kBone;
+  const MuscleSpec m = test::spindle(50, 41, Eigen::Vector3d(30, 30, 10));
+  const ShrinkResult fit = shrink_to_fit(m, cut, {kMuscle}, 3);
+  EXPECT_FALSE(fit.check.ok);
+  EXPECT_EQ(fit.rounds, 3);
+  ASSERT_FALSE(fit.check.colliding_stations.empty());
+  EXPECT_EQ(fit.check.hit_labels.front(), kBone);
+  EXPECT_THROW(shrink_to_fit(m, cut, {kMuscle}, 0), Error);
+}

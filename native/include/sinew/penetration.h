@@ -37,4 +37,17 @@ PenetrationResult check_penetration(const MuscleSpec& spec, const MuscleShape& s
 PenetrationResult check_muscle_penetration(const MuscleSpec& spec, const MuscleShape& shape,
                                            const Volume& labels, const std::vector<int>& allowed_ids);
 
+// A colliding muscle made to fit: each cross-section shrunk about the medial axis to the
+// largest half-width whose swept path stays allowed (PenetrationResult::safe_half_width, eased
+// over neighbouring stations), the contours refitted through the shrunk sides with as many
+// control points as before, checked again, up to `rounds` times. A station whose axis itself
+// leaves the allowed regions cannot be fixed by shrinking: `check` then still collides there.
+struct ShrinkResult {
+  MuscleSpec spec;          // the spec as given when nothing collided
+  PenetrationResult check;  // of the returned spec
+  int rounds = 0;           // shrink rounds done (0: nothing collided)
+};
+ShrinkResult shrink_to_fit(const MuscleSpec& spec, const Volume& labels, const std::vector<int>& allowed_ids,
+                           int rounds = 6);
+
 }  // namespace sinew
