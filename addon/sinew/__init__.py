@@ -61,7 +61,7 @@ from ._native import (  # noqa: E402,F401  (re-exported API)
     write_vdb,
 )
 
-from .errors import FileError, SessionError, SinewError, SpecError  # noqa: E402,F401
+from .errors import CollisionError, FileError, SessionError, SinewError, SpecError  # noqa: E402,F401
 
 __version__ = ".".join(map(str, bl_info["version"]))
 

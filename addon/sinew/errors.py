@@ -5,11 +5,13 @@
 - ``SpecError(SinewError, ValueError)``: a malformed field of a session or spec; ``field``
   names where.
 - ``SessionError(SpecError)``: a session file that cannot be run.
+- ``CollisionError(SinewError)``: a muscle that leaves its allowed regions; carries what the
+  check found, so a front end can show where and offer the fixes.
 """
 
 from ._native import FileError, SinewError
 
-__all__ = ["REPORTED", "FileError", "SessionError", "SinewError", "SpecError"]
+__all__ = ["REPORTED", "CollisionError", "FileError", "SessionError", "SinewError", "SpecError"]
 
 
 class SpecError(SinewError, ValueError):
@@ -22,6 +24,15 @@ class SpecError(SinewError, ValueError):
 
 class SessionError(SpecError):
     """A session file that cannot be run; the message names the file or the bad field."""
+
+
+class CollisionError(SinewError):
+    """A muscle that leaves its allowed regions: ``spec`` (the MuscleSpec checked) and
+    ``check`` (its PenetrationResult: colliding stations, hit points, safe half-widths)."""
+
+    def __init__(self, message, spec, check):
+        super().__init__(message)
+        self.spec, self.check = spec, check
 
 
 # What a front end (the command line, the batch entry, an operator) tells the user as a

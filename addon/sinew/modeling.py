@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from . import _native, exports, io
-from .errors import SinewError
+from .errors import CollisionError, SinewError
 from .fields import points as _points
 from .fields import vec3 as _vec3
 from .io import atomic_path
@@ -167,32 +167,42 @@ def check_edit(entry, contour, control_point, ct, labels, regions):
     return pen.ok, "" if pen.ok else collision_message(pen, {i: n for n, i in regions.items()})
 
 
+ON_COLLISION = ("error", "shrink", "report")
+
+
 def _model_entry(entry, index, ct, labels, regions):
-    """One ``muscles`` entry: shape, fibers and (with labels) the penetration check.
-    Returns (fiber bundle, report item); on_collision "error" raises the named collision."""
+    """One ``muscles`` entry: shape, fibers and (with labels) the penetration check, with the
+    entry's ``on_collision``: "error" (default) raises the named collision, "shrink" shrinks the
+    muscle to fit (sinew.shrink_to_fit) and raises if that cannot clear it, "report" builds it
+    anyway with the collision in the report. Returns (fiber bundle, report item)."""
     spec = build_muscle(entry, index, ct)
     shape = _native.build_shape(spec)
     _native.check_inside_volume(spec.name, shape, ct)
+    item = {"name": spec.name}
+    if labels is not None:
+        on_collision = entry.get("on_collision", "error")
+        if on_collision not in ON_COLLISION:
+            raise SinewError(f"muscles[{index}]: on_collision must be one of {', '.join(ON_COLLISION)}")
+        allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions,
+                              f"muscles[{index}] '{spec.name}' allowed_regions")
+        pen = _native.check_muscle_penetration(spec, shape, labels, allowed)
+        if not pen.ok and on_collision == "shrink":
+            fit = _native.shrink_to_fit(spec, labels, allowed)
+            drawn = float(np.mean(shape.half_width))
+            spec, pen, shape = fit.spec, fit.check, _native.build_shape(fit.spec)
+            item["shrunk_to_fit"] = {"rounds": fit.rounds, "drawn_mean_half_width_mm": drawn}
+        item["penetration"] = {"ok": pen.ok, "colliding_stations": list(pen.colliding_stations),
+                               "hit_labels": list(pen.hit_labels), "message": pen.message}
+        if not pen.ok and on_collision != "report":
+            raise CollisionError(collision_message(pen, {i: n for n, i in regions.items()}), spec, pen)
     fibers = _native.build_fibers(spec, shape)
-    item = {
-        "name": spec.name,
+    item.update({
         "fiber_count": fibers.fiber_count,
         "stations": fibers.stations,
         "axis_length_mm": float(np.sum(np.linalg.norm(np.diff(shape.axis, axis=0), axis=1))),
         "mean_half_width_mm": float(np.mean(shape.half_width)),
         "tendon_fraction": float(np.mean(fibers.tendon)),
-    }
-    if labels is not None:
-        allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions,
-                              f"muscles[{index}] '{spec.name}' allowed_regions")
-        pen = _native.check_muscle_penetration(spec, shape, labels, allowed)
-        item["penetration"] = {"ok": pen.ok, "colliding_stations": list(pen.colliding_stations),
-                               "hit_labels": list(pen.hit_labels), "message": pen.message}
-        on_collision = entry.get("on_collision", "report")
-        if on_collision not in ("report", "error"):
-            raise SinewError(f"muscles[{index}]: on_collision must be 'report' or 'error'")
-        if not pen.ok and on_collision == "error":
-            raise SinewError(collision_message(pen, {i: n for n, i in regions.items()}))
+    })
     return fibers, item
 
 
@@ -223,13 +233,13 @@ def _volume_report(mv, dims, A):
 def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volume=None):
     """One muscle, as the add-on builds it after each edit: ``entry`` is a ``muscles`` entry
     (see model_session_muscles), ``regions`` maps names to ids. A collision with the label
-    volume raises SinewError naming the station and the regions hit, before anything is
-    written; otherwise ``vdb_path`` gets the muscle, tendon and fiber_direction grids only
+    volume (unless on_collision is "report") raises CollisionError naming the station and the
+    regions hit, before anything is written; otherwise ``vdb_path`` gets the muscle, tendon and fiber_direction grids only
     (the CT and labels are shown by their own objects). Returns {"muscle": report item,
     "muscle_volume": dims, voxel_size, active_voxels, tendon_voxels, bytes, "fibers": the
     native FiberBundle (for a preview)}."""
     vol = _volume_settings({} if muscle_volume is None else muscle_volume)
-    fibers, item = _model_entry({**entry, "on_collision": "error"}, 0, ct_volume, label_volume, regions)
+    fibers, item = _model_entry(entry, 0, ct_volume, label_volume, regions)
     mv, dims, A = _voxelize([fibers], ct_volume, vol)
     _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0], {},
                              io.source_name(ct_volume.source, os.path.dirname(os.path.abspath(vdb_path))))
@@ -253,7 +263,8 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, f
                       (defaults: sinew.parameters.MUSCLE, from the native MuscleSpec)
       allowed_regions region names or ids the muscle may occupy (default ["muscle"]), used
                       when a label volume is given
-      on_collision    "report" (default) or "error"
+      on_collision    "error" (default: the run stops with the collision named), "shrink"
+                      (shrink_to_fit; stops if that cannot clear it) or "report" (built anyway)
       translate       optional [dx,dy,dz] applied to the muscle
     session["muscle_volume"] (optional): {"upsample", "line_width_voxels", "sigma_voxels"
       (0 = width / 5), "threads" (0 = all), "density_window": [0, 1500]} (defaults:

@@ -278,7 +278,7 @@ def _check_muscle(entry, field):
         if not isinstance(r, str):
             integer(r, f"{field}.allowed_regions[{k}]", 0, 255)
     if "on_collision" in entry:
-        string(entry["on_collision"], f"{field}.on_collision", ("report", "error"))
+        string(entry["on_collision"], f"{field}.on_collision", ("error", "shrink", "report"))
     if "translate" in entry:
         vec3(entry["translate"], f"{field}.translate")
 

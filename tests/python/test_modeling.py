@@ -120,19 +120,37 @@ def test_edited_control_points_reproduce_the_fitted_muscle(ct, tmp_path):
     np.testing.assert_allclose(sinew.build_fibers(c, sinew.build_shape(c)).points, fa, atol=1e-6)
 
 
-def test_penetration_is_reported_or_refused(ct, tmp_path):
+def test_a_collision_is_refused_shrunk_to_fit_or_reported(ct, tmp_path):
     labels = hu_labels(ct)
-    # Moved 45 mm anteriorly (-y) the muscle crosses the tibia.
-    s = session(translate=[0.0, -45.0, 0.0])
+    allowed = ["muscle", 0]  # 0: the fat septa between the HU bands
+    # Moved 45 mm anteriorly (-y) the muscle's axis crosses the tibia: refused by default.
+    s = session(translate=[0.0, -45.0, 0.0], allowed_regions=allowed)
+    with pytest.raises(sinew.CollisionError, match="soleus.*leaves its allowed regions.*bone") as e:
+        modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out")
+    assert len(e.value.check.colliding_stations) > 0 and 3 in e.value.check.hit_labels
+    assert not (tmp_path / "out" / "muscles.vdb").exists()
+    # Shrinking cannot clear an axis in bone: still refused, with what still collides.
+    s["muscles"][0]["on_collision"] = "shrink"
+    with pytest.raises(sinew.CollisionError, match="leaves its allowed regions"):
+        modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out")
+    # Built anyway when the session says so, the collision in the report.
+    s["muscles"][0]["on_collision"] = "report"
     report = modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out")
     pen = report["muscles"][0]["penetration"]
-    assert not pen["ok"] and pen["colliding_stations"] and "soleus" in pen["message"]
-    assert 3 in pen["hit_labels"]
-    s["muscles"][0]["on_collision"] = "error"
-    with pytest.raises(sinew.SinewError, match="leaves its allowed regions"):
-        modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out")
+    assert not pen["ok"] and pen["colliding_stations"] and 3 in pen["hit_labels"]
     label_grid = sinew.read_vdb(str(tmp_path / "out" / "muscles.vdb"), "label")
     assert label_grid.values.max() == 3.0
+
+    # 20 mm anteriorly only its side grazes the tibia: shrink to fit builds it, narrower, clear.
+    s = session(translate=[0.0, -20.0, 0.0], allowed_regions=allowed, on_collision="shrink")
+    report = modeling.model_session_muscles(s, ct, labels, str(tmp_path), "fit")
+    m = report["muscles"][0]
+    assert m["penetration"]["ok"] and m["shrunk_to_fit"]["rounds"] >= 1
+    assert m["mean_half_width_mm"] < m["shrunk_to_fit"]["drawn_mean_half_width_mm"]
+    spec = modeling.build_muscle(s["muscles"][0], 0, ct)
+    assert not sinew.check_muscle_penetration(spec, sinew.build_shape(spec), labels, [2, 0]).ok
+    fit = sinew.shrink_to_fit(spec, labels, [2, 0])
+    assert fit.check.ok and sinew.check_muscle_penetration(fit.spec, sinew.build_shape(fit.spec), labels, [2, 0]).ok
 
 
 def test_bad_sessions_give_clear_errors(ct, tmp_path):
@@ -190,13 +208,15 @@ def test_demo_muscle_session(ct, tmp_path):
     path = os.path.join(ROOT, "data", "demo", "leg_muscles_session.json")
     with open(path) as f:
         s = json.load(f)
+    for m in s["muscles"]:
+        m["allowed_regions"] = ["muscle", 0]  # 0: the fat between the HU bands
     report = modeling.model_session_muscles(s, ct, hu_labels(ct), os.path.dirname(path), str(tmp_path))
     assert [m["name"] for m in report["muscles"]] == ["gastrocnemius_lateral", "gastrocnemius_medial"]
     # Upsampled twice: half-millimetre muscle grids.
     assert report["muscle_volume"]["voxel_size"] == [0.5, 0.5, 0.5]
     assert report["muscle_volume"]["dims"] == [2 * d for d in ct.dims]
     for m in report["muscles"]:
-        assert 3 not in m["penetration"]["hit_labels"]  # clear of bone in the HU labels
+        assert m["penetration"]["ok"]  # clear of bone and skin in the HU labels
     for name, pts, tendon in modeling.read_fibers_json(report["files"]["fibers"]):
         assert pts.shape == (400, 128, 3)
         # Strokes run from the knee down: the rear tendon (Achilles) is the distal fifth.
