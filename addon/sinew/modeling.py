@@ -174,7 +174,7 @@ def _model_entry(entry, index, ct, labels, regions):
     """One ``muscles`` entry: shape, fibers and (with labels) the penetration check, with the
     entry's ``on_collision``: "error" (default) raises the named collision, "shrink" shrinks the
     muscle to fit (sinew.shrink_to_fit) and raises if that cannot clear it, "report" builds it
-    anyway with the collision in the report. Returns (fiber bundle, report item)."""
+    anyway with the collision in the report. Returns (spec as built, fiber bundle, report item)."""
     spec = build_muscle(entry, index, ct)
     shape = _native.build_shape(spec)
     _native.check_inside_volume(spec.name, shape, ct)
@@ -203,7 +203,7 @@ def _model_entry(entry, index, ct, labels, regions):
         "mean_half_width_mm": float(np.mean(shape.half_width)),
         "tendon_fraction": float(np.mean(fibers.tendon)),
     })
-    return fibers, item
+    return spec, fibers, item
 
 
 def _volume_settings(vol):
@@ -237,13 +237,14 @@ def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volum
     regions hit, before anything is written; otherwise ``vdb_path`` gets the muscle, tendon and fiber_direction grids only
     (the CT and labels are shown by their own objects). Returns {"muscle": report item,
     "muscle_volume": dims, voxel_size, active_voxels, tendon_voxels, bytes, "fibers": the
-    native FiberBundle (for a preview)}."""
+    native FiberBundle (for a preview), "spec": the MuscleSpec built (shrunk when on_collision
+    is "shrink")}."""
     vol = _volume_settings({} if muscle_volume is None else muscle_volume)
-    fibers, item = _model_entry(entry, 0, ct_volume, label_volume, regions)
+    spec, fibers, item = _model_entry(entry, 0, ct_volume, label_volume, regions)
     mv, dims, A = _voxelize([fibers], ct_volume, vol)
     _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0], {},
                              io.source_name(ct_volume.source, os.path.dirname(os.path.abspath(vdb_path))))
-    return {"muscle": item, "muscle_volume": _volume_report(mv, dims, A), "fibers": fibers}
+    return {"muscle": item, "muscle_volume": _volume_report(mv, dims, A), "fibers": fibers, "spec": spec}
 
 
 def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, folder=None):
@@ -297,7 +298,7 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, f
     bundles = []
     t0 = time.perf_counter()
     for index, entry in enumerate(entries):
-        fibers, item = _model_entry(entry, index, ct_volume, label_volume, regions)
+        _, fibers, item = _model_entry(entry, index, ct_volume, label_volume, regions)
         if fibers.name in names:
             raise SinewError(f"muscles[{index}]: the name '{fibers.name}' is used twice")
         names.add(fibers.name)

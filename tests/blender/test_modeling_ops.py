@@ -129,6 +129,59 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     assert json.loads(a["sinew_accepted"])[3][1] == pytest.approx(5.0)
 
 
+def test_a_refused_build_shows_where_and_shrink_to_fit_or_build_anyway_builds_it(classified):
+    """A first build whose contour B runs into the bone: refused with the collisions kept on
+    the plane (for the highlight and the panel, near the bone); Shrink to fit builds it from
+    the contours as drawn, narrower and clear of the bone, and moves the contours there."""
+    scene, ct = classified
+    plane = add_plane(scene, ct)
+    s = plane.sinew_muscle
+    s.fiber_count, s.stations = 40, 32
+    annotate(scene, plane_strokes(plane, ts=(2.5, 8.5)))  # t = 2.5 mm: inside the bone (r < 4)
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    drawn = [control_points(c) for c in (s.contour_a, s.contour_b)]
+    with pytest.raises(RuntimeError, match=r"refused: .*runs into .*bone.*Shrink to fit"):
+        bpy.ops.sinew.build_muscle()
+    assert s.volume_object is None
+    from sinew.blender import collisions
+    found = collisions.collisions(plane)
+    assert found and found["stations"] > 0 and found["contours"] == [[list(p) for p in c] for c in drawn]
+    bone = next(r.region_id for r in scene.sinew.regions if r.name == "bone")
+    assert bone in found["labels"] and "bone" in collisions.summary(scene, found)
+    for p in found["points"]:  # on the swept path, at the bone (r < 4 mm, with a voxel's margin)
+        mm = ct.matrix_world.inverted() @ Vector(p)
+        assert (mm - AXIS_MM).xy.length < 5.5
+    assert collisions.allowed_regions(plane, scene) == ["muscle"]
+
+    assert bpy.ops.sinew.build_muscle(on_collision="SHRINK") == {"FINISHED"}
+    assert s.volume_object is not None and collisions.collisions(plane) is None
+    shrunk = [control_points(c) for c in (s.contour_a, s.contour_b)]
+    # Contour B (the side in the bone) moved away from the axis: every t above the bone's 4 mm.
+    assert min(co[1] for co in shrunk[1]) < min(co[1] for co in drawn[1])
+    from sinew import io, modeling
+    from sinew.blender import label_object
+    from sinew.blender.session_io import muscle_entry
+    entry = dict(muscle_entry(plane, ct), on_collision="error")
+    labels = label_object.label_volume(scene, ct)
+    regions = {r.name: r.region_id for r in scene.sinew.regions}
+    spec = modeling.build_muscle(entry, 0, io.cached_volume(ct.sinew_ct.source))
+    assert sinew.check_muscle_penetration(spec, sinew.build_shape(spec), labels, [regions["muscle"]]).ok
+
+    # Build anyway: the refused contours built as they were, the collisions reported.
+    for c, points in zip((s.contour_a, s.contour_b), drawn):
+        c.data.splines[0].points.foreach_set("co", [x for p in points for x in p])
+    with pytest.raises(RuntimeError, match="refused"):
+        bpy.ops.sinew.build_muscle()
+    assert bpy.ops.sinew.build_muscle(on_collision="REPORT") == {"FINISHED"}
+    assert [control_points(c) for c in (s.contour_a, s.contour_b)] == [pytest.approx(c) for c in drawn]
+    # Allowing the bone too lets the plain build accept it.
+    assert bpy.ops.sinew.toggle_allowed_region(region="bone") == {"FINISHED"}
+    assert collisions.allowed_regions(plane, scene) == ["muscle", "bone"]
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    assert bpy.ops.sinew.toggle_allowed_region(region="bone") == {"FINISHED"}
+    assert bpy.ops.sinew.toggle_allowed_region(region="muscle") == {"CANCELLED"}  # one stays
+
+
 def test_saving_keeps_the_label_and_muscle_caches_beside_the_blend(classified, tmp_path):
     """Nothing is lost on save: the label and muscle VDBs written while the file was unsaved
     move next to it with the CT's, and the saved file finds them again."""

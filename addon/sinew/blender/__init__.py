@@ -3,7 +3,7 @@
 The one place that registers everything: each module lists its classes (CLASSES) and, where
 it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers itself.
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
-materials, render, marks, slicing_plane, contours, session_io (helpers); import_ops,
+materials, render, marks, slicing_plane, contours, collisions, session_io (helpers); import_ops,
 export_ops, marking_ops, classify_ops, region_ops, session_ops, modeling_ops (operators); panels (UI).
 """
 
@@ -11,12 +11,12 @@ import atexit
 
 import bpy
 
-from . import (caches, classify_ops, export_ops, import_ops, marking_ops, marks, modeling_ops, panels, properties,
+from . import (caches, classify_ops, collisions, export_ops, import_ops, marking_ops, marks, modeling_ops, panels, properties,
                region_ops, session_ops, slicing_plane)
 
 CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + marking_ops.CLASSES
            + classify_ops.CLASSES + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES
-           + panels.CLASSES)
+           + collisions.CLASSES + panels.CLASSES)
 HANDLERS = caches.HANDLERS + slicing_plane.HANDLERS
 MENUS = import_ops.MENUS + export_ops.MENUS
 
@@ -32,12 +32,14 @@ def register():
     for handlers, fn in HANDLERS:
         handlers.append(fn)
     marks.add_draw_handler()
+    collisions.add_draw_handler()
     atexit.register(caches.remove_unsaved_cache)
 
 
 def unregister():
     atexit.unregister(caches.remove_unsaved_cache)
     marks.remove_draw_handler()
+    collisions.remove_draw_handler()
     for handlers, fn in HANDLERS:
         if fn in handlers:
             handlers.remove(fn)

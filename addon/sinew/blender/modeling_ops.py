@@ -8,8 +8,8 @@ import numpy as np
 from mathutils import Vector
 
 from .. import io, modeling, region_context
-from ..errors import REPORTED, SinewError
-from . import contours, label_object, muscle_object, slicing_plane
+from ..errors import REPORTED, CollisionError, SinewError
+from . import collisions, contours, label_object, muscle_object, slicing_plane
 from .caches import new_cache_path
 from .reporting import reported
 from .scene_queries import region_ids, require_ct, require_plane, slicing_planes
@@ -251,11 +251,18 @@ class SINEW_OT_contours_from_strokes(bpy.types.Operator):
 
 
 class SINEW_OT_build_muscle(bpy.types.Operator):
-    """Build the muscle from the slicing plane's contours (shape, fibers, muscle volume); an edit that pushes it out of its region is refused"""
+    """Build the muscle from the slicing plane's contours (shape, fibers, muscle volume); one that leaves its allowed regions is refused, shrunk to fit or built anyway"""
 
     bl_idname = "sinew.build_muscle"
     bl_label = "Build muscle"
     bl_options = {"REGISTER", "UNDO"}
+
+    # SKIP_SAVE: the plain Build button refuses again after a Shrink to fit or Build anyway.
+    on_collision: bpy.props.EnumProperty(name="On collision", default="ERROR", options={"SKIP_SAVE"}, items=[
+        ("ERROR", "Refuse", "Refuse a muscle that leaves its allowed regions, and show where"),
+        ("SHRINK", "Shrink to fit", "Shrink each colliding cross-section to the largest half-width that stays "
+                                    "allowed, and move the contours there"),
+        ("REPORT", "Build anyway", "Build it with the collisions reported")])
 
     @reported("cannot build the muscle")
     def execute(self, context):
@@ -272,28 +279,49 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
             wm.progress_end()
         self._show(context, plane_obj, ct, result, vdb)
         m, v = result["muscle"], result["muscle_volume"]
-        self.report({"INFO"}, f"Sinew: {m['name']}: {m['fiber_count']} fibers, {m['axis_length_mm']:.0f} mm long, "
-                              f"{v['active_voxels']} voxels")
+        done = f"{m['name']}: {m['fiber_count']} fibers, {m['axis_length_mm']:.0f} mm long, {v['active_voxels']} voxels"
+        if "shrunk_to_fit" in m:
+            done += (f"; shrunk to fit (mean half-width {m['shrunk_to_fit']['drawn_mean_half_width_mm']:.1f} -> "
+                     f"{m['mean_half_width_mm']:.1f} mm)")
+        pen = m.get("penetration", {"ok": True})
+        if not pen["ok"]:
+            self.report({"WARNING"}, f"Sinew: {done}; built anyway: {pen['message']}")
+        else:
+            self.report({"INFO"}, f"Sinew: {done}")
         return {"FINISHED"}
 
     def _model(self, context, plane_obj, ct, ct_volume, labels):
-        """(modeling result, its new VDB), or a refusal that puts the contours back to their
-        last accepted build."""
+        """(modeling result, its new VDB), or a refusal that keeps where it collides for the
+        highlight and puts the contours back to their last accepted build."""
         s = plane_obj.sinew_muscle
         # A new file for every build: Ctrl+Z gives the volume object its previous file back,
         # which must still hold the previous muscle.
         vdb = new_cache_path(f"{bpy.path.clean_name(plane_obj.name)}_muscle")
+        found = collisions.collisions(plane_obj)
+        if found and self.on_collision != "ERROR":  # the fixes start from the contours as refused
+            for c, points in zip(contours.require_contours(plane_obj), found["contours"]):
+                contours.set_nurbs(c.data, points)
         try:
-            result = modeling.model_muscle(muscle_entry(plane_obj, ct), ct_volume, labels,
-                                           region_ids(context.scene), vdb,
+            refused = [contours.control_points(c) for c in contours.require_contours(plane_obj)]
+            entry = dict(muscle_entry(plane_obj, ct), on_collision=self.on_collision.lower())
+            result = modeling.model_muscle(entry, ct_volume, labels, region_ids(context.scene), vdb,
                                            {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
         except REPORTED as e:
+            fixes = ""
+            if isinstance(e, CollisionError):
+                collisions.remember(plane_obj, ct, e.check, refused)
+                fixes = "; shown in magenta. Sinew > Model: Shrink to fit, allow more regions, or Build anyway"
             back = "; the contours are back where they were last accepted" if contours.restore_accepted(plane_obj) else ""
-            raise SinewError(f"refused: {e}{back}") from None
+            raise SinewError(f"refused: {e}{back}{fixes}") from None
         return result, vdb
 
     def _show(self, context, plane_obj, ct, result, vdb):
         s = plane_obj.sinew_muscle
+        if "shrunk_to_fit" in result["muscle"]:
+            spec = result["spec"]
+            for c, contour in zip(contours.require_contours(plane_obj), (spec.contour_a, spec.contour_b)):
+                contours.set_nurbs(c.data, [(x, y, 0.0, 1.0) for x, y in contour.curve.control_points])
+        collisions.forget(plane_obj)
         contours.accept(plane_obj)
         s.fibers_object = muscle_object.show_fibers(context, s.fibers_object, result["fibers"],
                                                     f"{s.muscle_name} fibers", ct)

@@ -4,7 +4,7 @@ import json
 
 import bpy
 
-from . import materials
+from . import collisions, materials
 from .properties import CLASSIFICATION_KEYS, MUSCLE_KEYS
 from .scene_queries import active_ct, active_slicing_plane, find_ct
 
@@ -139,7 +139,18 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         col = layout.column(align=True)
         for key in MUSCLE_KEYS:
             col.prop(s, key)
+        row = layout.row(align=True)
+        row.label(text="Allowed: " + ", ".join(collisions.allowed_regions(obj, context.scene)))
+        row.operator_menu_enum("sinew.toggle_allowed_region", "region", text="", icon="DOWNARROW_HLT")
         layout.operator("sinew.build_muscle", icon="PLAY")
+        found = collisions.collisions(obj)
+        if found:
+            box = layout.box()
+            box.label(text="Refused: it collides", icon="ERROR")
+            box.label(text=collisions.summary(context.scene, found))
+            row = box.row(align=True)
+            row.operator("sinew.build_muscle", text="Shrink to fit").on_collision = "SHRINK"
+            row.operator("sinew.build_muscle", text="Build anyway").on_collision = "REPORT"
         row = layout.row(align=True)
         row.operator("sinew.clone_muscle", icon="DUPLICATE")
         row.operator("sinew.delete_muscle", icon="TRASH")
