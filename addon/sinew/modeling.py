@@ -147,13 +147,14 @@ def read_fibers_json(path):
 
 
 def collision_message(pen, region_names):
-    """The penetration check's message with the regions it ran into named (ids -1: outside the
+    """The penetration check's finding with the regions it ran into named (ids -1: outside the
     volume, 0: unclassified), so the user reads "bone" rather than an id."""
     def name(i):
         return "outside the volume" if i < 0 else region_names.get(i, "unclassified" if i == 0 else f"region {i}")
 
     hit = sorted({name(i) for i in pen.hit_labels})
-    return f"{pen.message}: it runs into {', '.join(hit)}"
+    first = pen.message.rsplit(" (region ", 1)[0]  # the native message names the first id only
+    return f"{first}: it runs into {', '.join(hit)}"
 
 
 def check_edit(entry, contour, control_point, ct, labels, regions):

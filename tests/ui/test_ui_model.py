@@ -202,4 +202,50 @@ def test_dragging_a_control_point_into_the_bone_is_refused_as_it_happens():
     assert not errors, errors
 
 
+def _magenta_pixels(path):
+    """Pixels of a screenshot in the collision highlight's colour."""
+    image = bpy.data.images.load(path)
+    px = np.array(image.pixels[:]).reshape(-1, 4)
+    bpy.data.images.remove(image)
+    return int(np.count_nonzero((px[:, 0] > 0.8) & (px[:, 1] < 0.35) & (px[:, 2] > 0.4) & (px[:, 2] < 0.8)))
+
+
+def test_a_refused_build_is_highlighted_and_shrink_to_fit_builds_it():
+    window, area, region = uitest.view3d()
+    scene = bpy.context.scene
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        ct = _labeled_phantom()
+        scene.cursor.location = ct.matrix_world @ Vector((127.0, 215.0, 330.0))
+        assert bpy.ops.sinew.add_slicing_plane() == {"FINISHED"}
+        plane = bpy.context.active_object
+        bpy.ops.view3d.view_selected()
+    gp = scene.grease_pencil = bpy.data.grease_pencils.new("Annotations")
+    frame = gp.layers.new("Note").frames.new(scene.frame_current)
+    for t in (2.5, 8.5):  # t = 2.5 mm: one side inside the bone (r < 4 mm)
+        stroke = frame.strokes.new()
+        stroke.points.add(30)
+        for p, s in zip(stroke.points, np.linspace(-20, 20, 30)):
+            p.co = plane.matrix_world @ Vector((s, t, 0.0))
+    plane.sinew_muscle.fiber_count, plane.sinew_muscle.stations = 60, 32
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+        try:
+            bpy.ops.sinew.build_muscle()
+            raise AssertionError("a muscle into the bone was built")
+        except RuntimeError as e:
+            assert "Shrink to fit" in str(e), e
+    yield 1.0
+    refused = uitest.screenshot("ui_model_refused.png")
+    assert _magenta_pixels(refused) > 20, "the colliding stations are not highlighted"
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        assert bpy.ops.sinew.build_muscle(on_collision="SHRINK") == {"FINISHED"}
+    yield 1.0
+    built = uitest.screenshot("ui_model_shrunk.png")
+    assert _magenta_pixels(built) < 5, "the highlight stays after Shrink to fit built the muscle"
+    assert plane.sinew_muscle.volume_object is not None
+    assert not errors, errors
+
+
 uitest.run(globals())
