@@ -42,7 +42,8 @@ def _session(ct_path, units, dir_name):
         "classification": {"fill_unseeded": True},
         "muscles": [{"name": "soleus medial", "plane": {"origin": [-20, -25, 8], "u": [0, 0, 1], "v": [1, 0, 0]},
                      "strokes": [_side(1), _side(-1)], "stations": 24, "fiber_count": 40,
-                     "tendon": {"mode": "rear", "fraction": 0.25}}],
+                     "tendon": {"mode": "rear", "fraction": 0.25},
+                     "on_collision": "report"}],  # it reaches the phantom's fat: the exports are tested here
         "muscle_volume": {"upsample": 1},
         "output": {"dir": dir_name, "units": units, "export": KINDS},
     }
