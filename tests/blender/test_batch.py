@@ -45,7 +45,7 @@ def test_batch_with_a_bad_session_exits_nonzero_with_the_field(tmp_path):
     assert "transfer_function.window" in r.stderr
 
 
-def test_batch_renders_labels_and_muscles(small_ct, tmp_path):
+def test_batch_renders_labels_and_muscles(addon, small_ct, tmp_path):
     # Phantom (see conftest): axis at (120, 215) mm, bone r < 4, muscle 4..10, fat 10..13.
     bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
     muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
@@ -75,3 +75,43 @@ def test_batch_renders_labels_and_muscles(small_ct, tmp_path):
     img = bpy.data.images.load(str(out / "render_muscles.png"))
     px = np.array(img.pixels[:]).reshape(60, 40, 4)[..., :3]
     assert ((px[..., 0] > px[..., 1] + 0.15) & (px[..., 0] > px[..., 2] + 0.15)).any()
+
+    # The saved scene can be edited: the session's plane and contours are in it, not rendered.
+    bpy.ops.wm.open_mainfile(filepath=str(out / "scene.blend"))
+    (plane,) = [o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane]
+    s = plane.sinew_muscle
+    assert s.muscle_name == "m" and plane.hide_render
+    assert s.contour_a is not None and s.contour_b is not None and s.contour_a.parent == plane
+    bpy.context.view_layer.objects.active = plane
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+
+
+def test_batch_refuses_a_muscle_that_leaves_its_region_unless_the_session_says(small_ct, tmp_path):
+    """Headless, a muscle whose side runs into the bone is refused (exit 2, nothing rendered);
+    on_collision "shrink" builds it narrower, clear of the bone."""
+    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]
+    bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
+    muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
+                                                   [0.43, 1, 0, 0, 0.5], [0.44, 1, 0, 0, 0]]}
+    doc = {
+        "sinew_session": 1, "volume": {"path": small_ct}, "transfer_function": "ct_muscle",
+        "regions": [{"id": 1, "name": "muscle"}, {"id": 2, "name": "bone"}],
+        "marks": [{"region": 2, "ray": {"origin": [120, 150, 330], "direction": [0, 1, 0]}, "transfer_function": bone_tf},
+                  {"region": 1, "ray": {"origin": [127, 150, 330], "direction": [0, 1, 0]}, "transfer_function": muscle_tf}],
+        "classification": {"fill_unseeded": True},
+        # Side a at x = 122.5 mm: inside the bone (r < 4 mm about x = 120).
+        "muscles": [{"name": "m", "plane": {"origin": [127, 215, 330], "u": [0, 0, 1], "v": [1, 0, 0]},
+                     "strokes": [side(122.5), side(128.5)], "fiber_count": 30, "stations": 24}],
+        "output": {"dir": "out", "render": {"size": [40, 60], "samples": 2}}}
+    session = tmp_path / "s.json"
+    session.write_text(json.dumps(doc))
+    r = run_batch(session)
+    assert r.returncode == 2 and "leaves its allowed regions" in r.stderr and "bone" in r.stderr, r.stderr
+    assert not (tmp_path / "out" / "render_muscles.png").exists()
+    doc["muscles"][0]["on_collision"] = "shrink"
+    session.write_text(json.dumps(doc))
+    r = run_batch(session)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr
+    m = json.loads((tmp_path / "out" / "report.json").read_text())["muscles"]["muscles"][0]
+    assert m["penetration"]["ok"] and m["mean_half_width_mm"] < m["shrunk_to_fit"]["drawn_mean_half_width_mm"]
+    assert (tmp_path / "out" / "render_muscles.png").exists()

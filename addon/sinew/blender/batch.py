@@ -10,7 +10,7 @@ from .. import io
 from ..session import load_session, output_dir, run_session
 from ..transfer import resolve_spec
 from . import ct_object, label_object, materials, muscle_object, render
-from .session_io import apply_session_state
+from .session_io import apply_session_state, muscles_into_scene, session_muscle_specs
 
 
 def run(session_path, log=print):
@@ -64,6 +64,9 @@ def run(session_path, log=print):
         # the volume).
         for o in muscle_object.add_exported_objects(bpy.context, obj, report["outputs"], session):
             o.hide_render = True
+        # The session's slicing planes and contours, so the saved scene's muscles can be edited
+        # and built again in the UI.
+        muscles_into_scene(bpy.context, session, obj, session_muscle_specs(session, volume))
     obj.data.filepath = bpy.path.relpath(obj.data.filepath)
     bpy.ops.wm.save_mainfile()
     report["outputs"]["blend"] = blend
