@@ -148,11 +148,9 @@ def write_region_masks_vdb(path, labels, region_ids, metadata):
     id grid would be interpolated into the ids between two regions at every boundary.
     The ids themselves follow as the Int32 grid `label` (last, unclassified inactive), for the
     muscle modeling that reads the classification back (``cached_volume(path, LABEL_GRID)``)."""
-    ids = np.rint(labels.values).astype(np.int32)
-    present = set(np.unique(ids).tolist())
+    counts = np.bincount(np.clip(np.rint(labels.values), 0, 255).astype(np.uint8).ravel(), minlength=256)
     # A region without voxels gets no grid (its Attribute node reads 0, which is right).
-    masks = [(region_grid(i), _native.Volume((ids == i).astype(np.float32), labels.index_to_world, ""),
-              0.0, "fog") for i in region_ids if i in present]
+    masks = [(region_grid(i), labels, 0.0, "mask", i) for i in region_ids if 0 <= i < 256 and counts[i]]
     if not masks:
         raise SinewError("the classification labeled no voxel")
     _native.write_vdb(path, masks + [(LABEL_GRID, labels, 0.0, "label")], metadata)

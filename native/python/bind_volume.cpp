@@ -27,7 +27,8 @@ GridKind parse_kind(const std::string& name) {
   if (name == "scalar") return GridKind::Scalar;
   if (name == "fog") return GridKind::Fog;
   if (name == "label") return GridKind::Label;
-  throw py::value_error("grid kind must be 'scalar', 'fog' or 'label', got '" + name + "'");
+  if (name == "mask") return GridKind::Mask;
+  throw py::value_error("grid kind must be 'scalar', 'fog', 'label' or 'mask', got '" + name + "'");
 }
 
 // The numpy view (z, y, x) of a volume's values; it keeps the volume alive.
@@ -108,10 +109,13 @@ void bind_volume(py::module_& m) {
           std::vector<std::shared_ptr<Volume>> keep;
           std::vector<VdbGrid> gs;
           for (const auto& t : grids) {
-            if (t.size() != 4) throw py::value_error("each grid is (name, volume, background, kind)");
+            if (t.size() != 4 && t.size() != 5)
+              throw py::value_error("each grid is (name, volume, background, kind[, region])");
             keep.push_back(t[1].cast<std::shared_ptr<Volume>>());
             gs.push_back({t[0].cast<std::string>(), keep.back().get(), t[2].cast<float>(),
-                          parse_kind(t[3].cast<std::string>())});
+                          parse_kind(t[3].cast<std::string>()), t.size() == 5 ? t[4].cast<int>() : 0});
+            if ((gs.back().kind == GridKind::Mask) != (t.size() == 5))
+              throw py::value_error("a 'mask' grid, and only it, names its region: (name, volume, 0, 'mask', region)");
           }
           py::gil_scoped_release release;
           write_vdb(path, gs, metadata, world_scale);
@@ -119,7 +123,8 @@ void bind_volume(py::module_& m) {
         py::arg("path"), py::arg("grids"), py::arg("metadata") = std::map<std::string, std::string>{},
         py::arg("world_scale") = 1.0,
         "Write grids [(name, volume, background, kind)] atomically, kind 'scalar', 'fog' "
-        "(densities 0..1) or 'label' (Int32 region ids); voxels equal to the background stay "
+        "(densities 0..1) or 'label' (Int32 region ids), or (name, label volume, 0, 'mask', region): "
+        "1 where the volume holds that region (a fog grid); voxels equal to the background stay "
         "inactive; world_scale multiplies the transforms (0.001: mm to metres).");
 }
 

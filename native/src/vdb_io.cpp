@@ -11,9 +11,11 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Dense.h>
 #include <Eigen/LU>
+#include <tbb/parallel_for.h>
 
 #include <cmath>
 #include <mutex>
+#include <vector>
 
 namespace sinew {
 
@@ -50,8 +52,20 @@ openvdb::GridBase::Ptr dense_to_grid(const VdbGrid& g, double world_scale) {
     out = grid;
   } else {
     auto grid = openvdb::FloatGrid::create(g.background);
+    const float* values = v.values.data();
+    std::vector<float> mask;
+    if (g.kind == GridKind::Mask) {
+      if (g.background != 0.0f) throw Error("write_vdb: the mask grid '" + g.name + "' needs background 0");
+      // A renderer interpolates this grid, never the ids: no boundary blends two regions' ids.
+      mask.resize(v.values.size());
+      const float id = float(g.region);
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mask.size(), std::size_t(1) << 16), [&](const auto& r) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) mask[i] = std::abs(v.values[i] - id) < 0.5f ? 1.0f : 0.0f;
+      });
+      values = mask.data();
+    }
     // OpenVDB's LayoutXYZ is x fastest, like our values.
-    openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, v.values.data());
+    openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, values);
     // Voxels equal to the background stay inactive (tolerance 0).
     openvdb::tools::copyFromDense(dense, grid->tree(), 0.0f);
     grid->pruneGrid();
@@ -59,7 +73,8 @@ openvdb::GridBase::Ptr dense_to_grid(const VdbGrid& g, double world_scale) {
   }
   out->setTransform(to_transform(v.index_to_world, world_scale));
   out->setName(g.name);
-  out->setGridClass(g.kind == GridKind::Fog ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
+  out->setGridClass(g.kind == GridKind::Fog || g.kind == GridKind::Mask ? openvdb::GRID_FOG_VOLUME
+                                                                        : openvdb::GRID_UNKNOWN);
   return out;
 }
 

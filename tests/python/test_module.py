@@ -62,3 +62,25 @@ def test_vdb_round_trip_from_python(tmp_path):
     assert back.dims == [1, 1, 1]
     assert back.values[0, 0, 0] == 55
     np.testing.assert_allclose(back.origin, [10 + 2 * 3, 20 + 2 * 2, 30 + 3 * 1])
+
+
+def test_mask_grids_hold_one_region_of_a_label_volume(tmp_path):
+    import pyopenvdb
+
+    rng = np.random.default_rng()
+    ids = rng.integers(0, 4, (6, 7, 8)).astype(np.float32)
+    labels = sinew.Volume(ids, np.eye(4), "")
+    path = str(tmp_path / "m.vdb")
+    sinew.write_vdb(path, [("region_2", labels, 0.0, "mask", 2), ("label", labels, 0.0, "label")])
+    g = pyopenvdb.read(path, "region_2")
+    assert g.gridClass == pyopenvdb.GridClass.FOG_VOLUME
+    dense = np.zeros((8, 7, 6), np.float32)  # x, y, z
+    g.copyToArray(dense, ijk=(0, 0, 0))
+    np.testing.assert_array_equal(dense.transpose(2, 1, 0), (ids == 2).astype(np.float32))
+    assert g.activeVoxelCount() == int((ids == 2).sum())
+    with pytest.raises(ValueError, match="names its region"):
+        sinew.write_vdb(path, [("region_2", labels, 0.0, "mask")])
+    with pytest.raises(ValueError, match="names its region"):
+        sinew.write_vdb(path, [("label", labels, 0.0, "label", 2)])
+    with pytest.raises(sinew.SinewError, match="background 0"):
+        sinew.write_vdb(path, [("region_2", labels, 1.0, "mask", 2)])

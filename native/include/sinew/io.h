@@ -39,6 +39,7 @@ enum class GridKind {
   Scalar,  // float values of no class OpenVDB names (the CT in HU): class unknown
   Fog,     // densities 0..1 over a 0 background: class fog volume
   Label,   // region ids: an Int32 grid, values rounded (class unknown: OpenVDB has none for ids)
+  Mask,    // one region of a label volume: 1 where the value rounds to `region`, else 0 (class fog)
 };
 
 // One named grid of a VDB file to write; values equal to `background` are left inactive.
@@ -47,6 +48,7 @@ struct VdbGrid {
   const Volume* volume;
   float background = 0.0f;
   GridKind kind = GridKind::Scalar;
+  int region = 0;  // Mask: the region id
 };
 // Writes all grids with the volume's affine, times `world_scale`, as their transform,
 // atomically (temp file then rename). world_scale 0.001 turns millimetres into the metres of
