@@ -266,7 +266,8 @@ void bind_modeling(py::module_& m) {
       .def_readonly("bone_distance", &RegionContext::bone_distance)
       .def_readonly("skin_distance", &RegionContext::skin_distance);
   m.def("region_context", &region_context, py::arg("labels"), py::arg("region_id"), py::arg("point"),
-        py::arg("bone_id") = -1, py::arg("skin_id") = -1, py::call_guard<py::gil_scoped_release>());
+        py::arg("bone_id") = -1, py::arg("skin_id") = -1, py::arg("near_radius") = 0.0,
+        py::call_guard<py::gil_scoped_release>());
   m.def("sample_plane",
         [](const Volume& v, const SlicingPlane& p, const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
            std::array<int, 2> size, bool nearest, float outside) {

@@ -21,7 +21,9 @@ using detail::fmt;
 using detail::LabelLookup;
 
 RegionContext region_context(const Volume& labels, int region_id, const Eigen::Vector3d& point, int bone_id,
-                             int skin_id) {
+                             int skin_id, double near_radius) {
+  if (!(near_radius >= 0) || !std::isfinite(near_radius))
+    throw Error("region context: near_radius must be >= 0 mm, got " + std::to_string(near_radius));
   const LabelLookup L(labels);
   const auto& d = labels.dims;
   auto label = [&](std::int64_t i, std::int64_t j, std::int64_t k) {
@@ -86,15 +88,44 @@ RegionContext region_context(const Volume& labels, int region_id, const Eigen::V
   if (c.axes.col(0).dot(z) < 0) c.axes.col(0) *= -1;
   c.axes.col(2) = c.axes.col(0).cross(c.axes.col(1));
 
+  auto world_of = [&](std::int64_t id) {
+    const Eigen::Vector3d p(double(id % d[0]), double((id / d[0]) % d[1]), double(id / sz));
+    return Eigen::Vector3d(Lin * p + labels.index_to_world.block<3, 1>(0, 3));
+  };
+  Eigen::Vector3d about = c.centroid;
+  if (near_radius > 0) {
+    // The voxels within near_radius of the long axis' line through the point; their centroid,
+    // spread and box, about the point.
+    const Eigen::Vector3d u = c.axes.col(0);
+    Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
+    std::int64_t m = 0;
+    std::vector<std::int64_t> near;
+    for (const std::int64_t id : comp) {
+      const Eigen::Vector3d w = world_of(id) - point;
+      if ((w - w.dot(u) * u).squaredNorm() > near_radius * near_radius) continue;
+      near.push_back(id);
+      const Eigen::Vector3d a = c.axes.transpose() * w;
+      s1 += a, s2 += a * a.transpose(), ++m;
+    }
+    if (near.empty())
+      throw Error("no voxel of region " + std::to_string(region_id) + " within " + std::to_string(near_radius) +
+                  " mm of " + fmt(point) + " across its long axis");
+    comp.swap(near);
+    const Eigen::Vector3d mean = s1 / double(m);
+    for (int a = 0; a < 3; ++a) c.spread[a] = std::sqrt(std::max(0.0, s2(a, a) / double(m) - mean[a] * mean[a]));
+    c.voxel_count = m;
+    c.centroid = point + c.axes * mean;
+    about = point;
+  }
   c.box_min.setConstant(1e300);
   c.box_max.setConstant(-1e300);
   for (const std::int64_t id : comp) {
-    const Eigen::Vector3d p(double(id % d[0]), double((id / d[0]) % d[1]), double(id / sz));
-    const Eigen::Vector3d q = c.axes.transpose() * (Lin * (p - mean_idx));
+    const Eigen::Vector3d q = c.axes.transpose() * (world_of(id) - about);
     c.box_min = c.box_min.cwiseMin(q);
     c.box_max = c.box_max.cwiseMax(q);
   }
-  c.plane.origin = c.centroid;
+  c.plane.origin = about;
   c.plane.u = c.axes.col(0);
   c.plane.v = c.axes.col(1);
 

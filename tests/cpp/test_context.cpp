@@ -189,3 +189,25 @@ TEST(SamplePlane, NearestKeepsLabelIdsAndBadSizesAreErrors) {
   EXPECT_THROW(sample_plane(v, p, {0, 0}, {1, 1}, 0, 3, false, 0.0f), Error);
   EXPECT_THROW(sample_plane(v, SlicingPlane{{0, 0, 0}, {1, 0, 0}, {2, 0, 0}}, {0, 0}, {1, 1}, 2, 2, false, 0.0f), Error);
 }
+
+TEST(RegionContext, NearRadiusSizesThePlaneToThePartNearThePoint) {
+  // One muscle region 80 wide (x), 20 deep (y), 100 long (z), as a limb's muscles are one
+  // component: near a point at x = 70 the plane spans the region's length but only the part
+  // within 12 mm across, and passes through the point, along the whole region's axes.
+  Volume v({100, 40, 120}, 0.0f);
+  for (std::int64_t k = 10; k < 110; ++k)
+    for (std::int64_t j = 10; j < 30; ++j)
+      for (std::int64_t i = 10; i < 90; ++i) v.values[v.index(i, j, k)] = kMuscle;
+  const Eigen::Vector3d point(70, 19.5, 60);
+  const RegionContext whole = region_context(v, kMuscle, point);
+  const RegionContext near = region_context(v, kMuscle, point, -1, -1, 12.0);
+  EXPECT_GT(std::abs(near.axes.col(0).z()), 0.999);
+  EXPECT_LT((near.axes - whole.axes).norm(), 1e-9);
+  EXPECT_LT((near.plane.origin - point).norm(), 1e-9);
+  EXPECT_NEAR(whole.box_max[1] - whole.box_min[1], 79.0, 1.0);
+  EXPECT_NEAR(near.box_max[1] - near.box_min[1], 23.0, 1.5);  // voxel centres within 12 mm
+  EXPECT_NEAR(near.box_max[0] - near.box_min[0], 99.0, 1.0);
+  EXPECT_LT(near.voxel_count, whole.voxel_count / 3);
+  EXPECT_LT(std::abs((near.centroid - point).dot(near.axes.col(1))), 1.0);
+  EXPECT_THROW(region_context(v, kMuscle, point, -1, -1, -1.0), Error);
+}

@@ -18,7 +18,9 @@ struct RegionContext {
   Eigen::Vector3d centroid{0, 0, 0};     // world
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();  // columns: principal axes, longest first
   Eigen::Vector3d spread{0, 0, 0};       // standard deviation along each axis (mm)
-  Eigen::Vector3d box_min{0, 0, 0}, box_max{0, 0, 0};  // oriented box, in axes coordinates about the centroid
+  // Oriented box, in axes coordinates about the plane's origin (the centroid; with near_radius,
+  // the point).
+  Eigen::Vector3d box_min{0, 0, 0}, box_max{0, 0, 0};
   SlicingPlane plane;                    // through the centroid, u = long axis, v = second axis (unit)
   // Distance (mm) from the centroid to the nearest bone / skin voxel along +u, -u, +v, -v,
   // +normal, -normal of the plane; -1 where none lies in that direction.
@@ -27,8 +29,13 @@ struct RegionContext {
 
 // The 6-connected component of `region_id` at (or within a few voxels of) a world point.
 // bone_id / skin_id < 0 skip those distances. Throws Error when no such region is near.
+// near_radius > 0 (mm): the part of the component near the point, for a plane to draw one
+// muscle on in a region that holds many (a limb's muscles are one component): the axes stay
+// the whole component's (the limb's direction), but voxel_count, centroid, spread, box and
+// plane are of its voxels within near_radius of the line through the point along the long
+// axis, the plane through the point itself.
 RegionContext region_context(const Volume& labels, int region_id, const Eigen::Vector3d& point,
-                             int bone_id = -1, int skin_id = -1);
+                             int bone_id = -1, int skin_id = -1, double near_radius = 0.0);
 
 // What a slicing plane cuts, for drawing on it: the volume's values on a width x height grid
 // of plane coordinates from `lo` to `hi` (sample centres, row 0 at lo.t, x fastest).
