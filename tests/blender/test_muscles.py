@@ -27,3 +27,45 @@ def test_muscles_vdb_loads_in_blender(demo_ct, tmp_path):
     assert grids["fiber_direction"] == ("VECTOR_FLOAT", 3)
     assert "label" not in grids  # no label volume given
     assert os.path.getsize(report["files"]["fibers"]) > 0
+
+
+def test_the_fibers_shading_follows_the_scene_key_light(addon, demo_ct, tmp_path):
+    """Line illumination lit by the scene: fibers along z, the key light turned from along x
+    (T.L = 0: the diffuse term 1) to along z (T.L = 1: 0), so the muscle's rendered radiance
+    drops to the ambient 0.25 of what it was, as sqrt(1 - (T.L)^2) predicts."""
+    from mathutils import Vector
+    from sinew.blender import muscle_object, render
+
+    ct = sinew.read_volume(demo_ct)
+    s = np.linspace(0.0, 60.0, 20)
+    side = lambda sign: [[181.0 + sign * 6.0, 313.0, 360.0 + si] for si in s]
+    session = {"muscles": [{"name": "m", "plane": {"origin": [181, 313, 360], "u": [0, 0, 1], "v": [1, 0, 0]},
+                            "strokes": [side(1), side(-1)], "fiber_count": 60, "stations": 32,
+                            "tendon": {"mode": "none"}}]}
+    report = modeling.model_session_muscles(session, ct, None, str(tmp_path), str(tmp_path))
+    scene = bpy.context.scene
+    obj = muscle_object.add_muscle_object(bpy.context, report["files"]["vdb"], min(ct.spacing))
+    light = bpy.data.objects[muscle_object.KEY_LIGHT]
+    assert light.name in scene.objects and light.type == "LIGHT"
+    render.setup_cycles(scene, (24, 48), 4)
+    scene.camera = render.frame_camera(scene, obj, (24, 48))
+    scene.render.image_settings.file_format = "OPEN_EXR"  # linear radiance
+
+    def radiance(towards):
+        light.rotation_euler = Vector(towards).to_track_quat("Z", "Y").to_euler()
+        path = str(tmp_path / f"r{len(os.listdir(tmp_path))}.exr")
+        scene.render.filepath = path
+        bpy.ops.render.render(write_still=True)
+        img = bpy.data.images.load(path)
+        px = np.array(img.pixels[:]).reshape(-1, 4)[:, 0] - 0.02  # red over the background
+        bpy.data.images.remove(img)
+        return px
+
+    across, along = radiance((1, 0, 0)), radiance((0, 0, 1))
+    muscle = across > 0.05
+    assert muscle.sum() > 20
+    ratio = along[muscle].mean() / across[muscle].mean()
+    assert 0.18 < ratio < 0.35, ratio
+    # Turned halfway (45 degrees), the predicted 0.25 + 0.75 sqrt(1/2) of the brightest.
+    half = radiance((1, 0, 1))[muscle].mean() / across[muscle].mean()
+    assert abs(half - (0.25 + 0.75 * np.sqrt(0.5))) < 0.08, half

@@ -1,5 +1,6 @@
 """The muscle Volume object: muscles.vdb's fiber density shaded red, tendons white, lit
-along the fibers (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of line illumination); and,
+along the fibers by the scene's key light (DESIGN 6: the diffuse term sqrt(1 - (T.L)^2) of
+line illumination, L the key light's direction fed into the material by drivers); and,
 on request, the muscles as mesh objects (their surfaces) and as curve objects that render
 (their fibers, bevelled)."""
 
@@ -7,6 +8,7 @@ import os
 
 import bpy
 import numpy as np
+from mathutils import Vector
 
 from .. import exports, io, modeling
 from ..parameters import MUSCLE_VOLUME
@@ -16,7 +18,8 @@ from .ct_object import MM_TO_M
 
 MUSCLE_RED = (*exports.MUSCLE_RED, 1.0)
 TENDON_WHITE = (*exports.TENDON_WHITE, 1.0)
-LIGHT = (0.45, -0.55, 0.70)  # a light from front-left-above, in world axes
+KEY_LIGHT = "Sinew key light"
+KEY_LIGHT_FROM = (0.45, -0.55, 0.70)  # where a new key light shines from: front-left-above, world axes
 OPACITY = 0.35  # per output voxel at full fiber weight
 
 
@@ -29,7 +32,7 @@ def add_muscle_object(context, vdb_path, voxel_size_mm, name="Muscles", units=io
     obj = bpy.data.objects.new(name, data)
     obj.scale = (MM_TO_M / io.world_scale(units),) * 3
     obj["sinew_muscles"] = True
-    data.materials.append(_material(f"{name} fibers", voxel_size_mm * MM_TO_M))
+    data.materials.append(_material(f"{name} fibers", voxel_size_mm * MM_TO_M, key_light(context.scene)))
     context.scene.collection.objects.link(obj)
     return obj
 
@@ -45,7 +48,38 @@ def show_muscle(context, obj, vdb_path, voxel_size_mm, name, ct_obj):
     return obj
 
 
-def _material(name, voxel_size):
+def key_light(scene):
+    """The light whose direction lights every muscle's fibers: the object named KEY_LIGHT,
+    made (a sun from front-left-above, in the scene) when there is none. Turn it and the
+    fibers' shading follows; as a sun it lights the scene's surfaces too (the volumes are
+    emissive, their light is their material's)."""
+    obj = bpy.data.objects.get(KEY_LIGHT)
+    if obj is None:
+        light = bpy.data.lights.new(KEY_LIGHT, "SUN")
+        light.energy = 3.0
+        obj = bpy.data.objects.new(KEY_LIGHT, light)
+        obj.rotation_euler = Vector(KEY_LIGHT_FROM).to_track_quat("Z", "Y").to_euler()
+    if obj.name not in scene.objects:
+        scene.collection.objects.link(obj)
+    return obj
+
+
+def _drive_light_direction(socket, light):
+    """socket (a vector input) = the direction towards `light` in world axes, its +Z axis:
+    one driver per component reading its world matrix (averaged single variables: no Python,
+    so background renders evaluate them)."""
+    for axis in range(3):
+        fcurve = socket.driver_add("default_value", axis)
+        driver = fcurve.driver
+        driver.type = "AVERAGE"
+        var = driver.variables.new()
+        var.type = "SINGLE_PROP"
+        var.targets[0].id_type = "OBJECT"
+        var.targets[0].id = light
+        var.targets[0].data_path = f"matrix_world[{axis}][2]"
+
+
+def _material(name, voxel_size, light):
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
@@ -60,10 +94,14 @@ def _material(name, voxel_size):
 
     muscle = node("ShaderNodeAttribute", -900, 200, attribute_name="muscle")
     tendon = node("ShaderNodeAttribute", -900, 0, attribute_name="tendon")
-    direction = node("ShaderNodeAttribute", -900, -250, attribute_name="fiber_direction")
-    # Line illumination: sqrt(1 - (T.L)^2), T the fiber tangent.
+    direction = node("ShaderNodeAttribute", -1100, -250, attribute_name="fiber_direction")
+    # Line illumination: sqrt(1 - (T.L)^2), T the fiber tangent in world axes (the object may
+    # be turned), L towards the key light.
+    to_world = node("ShaderNodeVectorTransform", -950, -250, vector_type="VECTOR", convert_from="OBJECT",
+                    convert_to="WORLD")
+    unit = node("ShaderNodeVectorMath", -820, -250, operation="NORMALIZE")
     dot = node("ShaderNodeVectorMath", -700, -250, operation="DOT_PRODUCT")
-    dot.inputs[1].default_value = LIGHT
+    _drive_light_direction(dot.inputs[1], light)
     sq = node("ShaderNodeMath", -520, -250, operation="MULTIPLY")
     one_minus = node("ShaderNodeMath", -360, -250, operation="SUBTRACT", use_clamp=True)
     one_minus.inputs[0].default_value = 1.0
@@ -88,7 +126,9 @@ def _material(name, voxel_size):
     add = node("ShaderNodeAddShader", 550, 0)
     out = node("ShaderNodeOutputMaterial", 750, 0)
 
-    links.new(direction.outputs["Vector"], dot.inputs[0])
+    links.new(direction.outputs["Vector"], to_world.inputs["Vector"])
+    links.new(to_world.outputs["Vector"], unit.inputs[0])
+    links.new(unit.outputs["Vector"], dot.inputs[0])
     links.new(dot.outputs["Value"], sq.inputs[0])
     links.new(dot.outputs["Value"], sq.inputs[1])
     links.new(sq.outputs[0], one_minus.inputs[1])
