@@ -42,6 +42,7 @@ struct Segment {
   openvdb::Vec3s unit;  // world unit tangent
   std::array<int, 3> lo, hi;  // index-space box of the voxels it can reach, clipped
   std::uint32_t id;
+  float tone;  // fiber_tone of the voxels it is nearest to
   bool tendon;
 };
 
@@ -53,7 +54,7 @@ struct Scratch {
 
 // The leaves one brick contributes to each grid.
 struct BrickOut {
-  std::vector<std::unique_ptr<FloatLeaf>> muscle, tendon;
+  std::vector<std::unique_ptr<FloatLeaf>> muscle, tendon, tone;
   std::vector<std::unique_ptr<VecLeaf>> dir;
 };
 
@@ -127,6 +128,7 @@ class Parallel {
 
 struct FiberRef {
   const FiberBundle* bundle;
+  std::uint64_t bundle_index;
   int fiber;
   std::size_t first_slot;  // of its first segment
 };
@@ -142,12 +144,33 @@ std::vector<FiberRef> list_fibers(const std::vector<FiberBundle>& bundles, std::
     for (const auto& p : b.points)
       if (!p.allFinite()) throw Error("voxelize: fiber bundle '" + b.name + "' has a point that is not finite");
     for (int f = 0; f < b.fiber_count && b.stations > 1; ++f) {
-      fibers.push_back({&b, f, slots});
+      fibers.push_back({&b, std::uint64_t(&b - bundles.data()), f, slots});
       slots += std::size_t(b.stations - 1);
     }
   }
   if (slots >= std::numeric_limits<std::uint32_t>::max()) throw Error("voxelize: too many fiber segments");
   return fibers;
+}
+
+// A hash of integers to [0, 1) (splitmix64's finaliser): the same fiber gets the same tone
+// whatever the thread count or platform.
+double unit_hash(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return double((x ^ (x >> 31)) >> 11) * 0x1.0p-53;
+}
+
+// A fiber's tone at segment i: its own tone (so neighbouring fibers differ and the bundle
+// reads as fibers), varied smoothly along it every kToneKnots segments (so a fiber is not one
+// flat stripe), kept in 0..1.
+constexpr int kToneKnots = 6;
+float fiber_tone(std::uint64_t bundle, int fiber, int i) {
+  const std::uint64_t f = bundle << 32 | std::uint64_t(fiber);
+  const double t = double(i) / kToneKnots, k = std::floor(t), w = t - k;
+  auto knot = [&](double n) { return unit_hash(f * 1315423911ull + std::uint64_t(n) + 1); };
+  const double along = (1 - w) * knot(k) + w * knot(k + 1);
+  return float(std::clamp(0.7 * unit_hash(f) + 0.3 * along, 0.0, 1.0));
 }
 
 // Fills the slots of one fiber's segments; keep[slot] = 1 where a segment has a length and
@@ -204,6 +227,7 @@ void fiber_segments(const FiberRef& fr, const Line& g, const VoxelSpace& space, 
       inside = inside && s.lo[k] <= s.hi[k];
     }
     s.tendon = tendon_segment(i);
+    s.tone = fiber_tone(fr.bundle_index, f, i);
     keep[fr.first_slot + i] = inside;
   }
 }
@@ -331,7 +355,7 @@ void fill_brick(std::int64_t b, const BrickBins& bins, const std::vector<Segment
     for (int ly = 0; ly < per; ++ly)
       for (int lx = 0; lx < per; ++lx) {
         const openvdb::Coord origin(ox + lx * kLeaf, oy + ly * kLeaf, oz + lz * kLeaf);
-        std::unique_ptr<FloatLeaf> m, t;
+        std::unique_ptr<FloatLeaf> m, t, tone;
         std::unique_ptr<VecLeaf> d;
         for (int z = 0; z < kLeaf; ++z)
           for (int y = 0; y < kLeaf; ++y)
@@ -344,16 +368,18 @@ void fill_brick(std::int64_t b, const BrickBins& bins, const std::vector<Segment
                 if (!m) {
                   m = std::make_unique<FloatLeaf>(origin, 0.0f, false);
                   d = std::make_unique<VecLeaf>(origin, openvdb::Vec3s(0.0f), false);
+                  tone = std::make_unique<FloatLeaf>(origin, 0.0f, false);
                 }
                 m->setValueOn(off, float(std::exp(-double(d2[cell]) * g.inv2s2)));
                 d->setValueOn(off, segs[seg[cell]].unit);
+                tone->setValueOn(off, segs[seg[cell]].tone);
               }
               if (td2[cell] < g.r2) {
                 if (!t) t = std::make_unique<FloatLeaf>(origin, 0.0f, false);
                 t->setValueOn(off, float(std::exp(-double(td2[cell]) * g.inv2s2)));
               }
             }
-        if (m) bo.muscle.push_back(std::move(m)), bo.dir.push_back(std::move(d));
+        if (m) bo.muscle.push_back(std::move(m)), bo.dir.push_back(std::move(d)), bo.tone.push_back(std::move(tone));
         if (t) bo.tendon.push_back(std::move(t));
       }
 }
@@ -376,8 +402,10 @@ std::shared_ptr<MuscleVolume::Grids> assemble_grids(std::vector<BrickOut>& out, 
   g->muscle = openvdb::FloatGrid::create(0.0f);
   g->tendon = openvdb::FloatGrid::create(0.0f);
   g->fiber_direction = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
+  g->fiber_tone = openvdb::FloatGrid::create(0.0f);
   for (auto& bo : out) {  // bricks are disjoint, so leaves go in without conflicts
     for (auto& l : bo.muscle) g->muscle->tree().addLeaf(l.release());
+    for (auto& l : bo.tone) g->fiber_tone->tree().addLeaf(l.release());
     for (auto& l : bo.tendon) g->tendon->tree().addLeaf(l.release());
     for (auto& l : bo.dir) g->fiber_direction->tree().addLeaf(l.release());
   }
@@ -385,7 +413,9 @@ std::shared_ptr<MuscleVolume::Grids> assemble_grids(std::vector<BrickOut>& out, 
   g->muscle->setTransform(xf);
   g->tendon->setTransform(xf->copy());
   g->fiber_direction->setTransform(xf->copy());
+  g->fiber_tone->setTransform(xf->copy());
   g->muscle->setName("muscle");
+  g->fiber_tone->setName("fiber_tone");
   g->tendon->setName("tendon");
   g->fiber_direction->setName("fiber_direction");
   g->muscle->setGridClass(openvdb::GRID_FOG_VOLUME);
@@ -422,7 +452,8 @@ MuscleVolume::MuscleVolume(VoxelSpace space, std::shared_ptr<const Grids> grids)
 std::uint64_t MuscleVolume::active_voxels() const { return grids_->muscle->activeVoxelCount(); }
 std::uint64_t MuscleVolume::tendon_voxels() const { return grids_->tendon->activeVoxelCount(); }
 std::uint64_t MuscleVolume::memory_bytes() const {
-  return grids_->muscle->memUsage() + grids_->tendon->memUsage() + grids_->fiber_direction->memUsage();
+  return grids_->muscle->memUsage() + grids_->tendon->memUsage() + grids_->fiber_direction->memUsage() +
+         grids_->fiber_tone->memUsage();
 }
 float MuscleVolume::muscle(std::int64_t i, std::int64_t j, std::int64_t k) const {
   return grids_->muscle->tree().getValue(openvdb::Coord(int(i), int(j), int(k)));
@@ -452,7 +483,8 @@ void write_muscle_vdb(const std::string& path, const MuscleVolume& mv, const Mus
   if (!(ex.world_scale > 0.0) || !std::isfinite(ex.world_scale))
     throw Error("write_muscle_vdb: the world scale must be positive");
   const auto& g = mv.grids();
-  openvdb::GridPtrVec grids{g.muscle->deepCopy(), g.tendon->deepCopy(), g.fiber_direction->deepCopy()};
+  openvdb::GridPtrVec grids{g.muscle->deepCopy(), g.tendon->deepCopy(), g.fiber_direction->deepCopy(),
+                            g.fiber_tone->deepCopy()};
   for (auto& grid : grids) grid->setTransform(detail::to_transform(mv.space().index_to_world, ex.world_scale));
   const double scale = ex.world_scale;
   if (ex.labels) grids.push_back(detail::dense_to_grid({"label", ex.labels, 0.0f, GridKind::Label}, scale));

@@ -21,6 +21,7 @@ TENDON_WHITE = (*exports.TENDON_WHITE, 1.0)
 KEY_LIGHT = "Sinew key light"
 KEY_LIGHT_FROM = (0.45, -0.55, 0.70)  # where a new key light shines from: front-left-above, world axes
 OPACITY = 0.35  # per output voxel at full fiber weight
+TONE_DEPTH = 0.6  # how much darker a fiber of tone 0 is than one of tone 1
 
 
 def add_muscle_object(context, vdb_path, voxel_size_mm, name="Muscles", units=io.DEFAULT_UNITS):
@@ -118,6 +119,13 @@ def _material(name, voxel_size, light):
     mix.inputs["Color2"].default_value = TENDON_WHITE
     shade = node("ShaderNodeMixRGB", 150, 50, blend_type="MULTIPLY")
     shade.inputs["Fac"].default_value = 1.0
+    # Fiber striation: each fiber's own tone darkens it (TONE_DEPTH at tone 0), so
+    # neighbouring fibers part where their lines overlap into one density.
+    tone = node("ShaderNodeAttribute", -900, -450, attribute_name="fiber_tone")
+    toned = node("ShaderNodeMath", -40, -450, operation="MULTIPLY_ADD")
+    toned.inputs[1].default_value = TONE_DEPTH
+    toned.inputs[2].default_value = 1.0 - TONE_DEPTH
+    lit_toned = node("ShaderNodeMath", 100, -300, operation="MULTIPLY")
     density = node("ShaderNodeMath", -500, 250, operation="MULTIPLY")
     density.inputs[1].default_value = materials.density(OPACITY, voxel_size)
     emission = node("ShaderNodeEmission", 350, 100)
@@ -139,7 +147,10 @@ def _material(name, voxel_size, light):
     links.new(eps.outputs[0], share.inputs[1])
     links.new(share.outputs[0], mix.inputs["Fac"])
     links.new(mix.outputs["Color"], shade.inputs["Color1"])
-    links.new(lit.outputs[0], shade.inputs["Color2"])
+    links.new(tone.outputs["Fac"], toned.inputs[0])
+    links.new(lit.outputs[0], lit_toned.inputs[0])
+    links.new(toned.outputs[0], lit_toned.inputs[1])
+    links.new(lit_toned.outputs[0], shade.inputs["Color2"])
     links.new(shade.outputs["Color"], emission.inputs["Color"])
     links.new(muscle.outputs["Fac"], density.inputs[0])
     links.new(density.outputs[0], emission.inputs["Strength"])

@@ -39,7 +39,10 @@ double line_sigma_voxels(const VoxelizeSettings& settings);
 // result does not depend on the thread count). fiber_direction is the world unit tangent of
 // that nearest segment (ties go to the earlier segment), tagged as a contravariant (tangent)
 // vector in world space for OpenVDB's tools and Houdini; tendon is the same weight over the
-// tendon segments only (a segment is tendon when both its vertices are).
+// tendon segments only (a segment is tendon when both its vertices are). fiber_tone (0..1,
+// on the muscle grid's voxels) is the nearest fiber's own tone, varied smoothly along it: a
+// renderer shades neighbouring fibers apart with it, so the bundle reads as fibers where the
+// lines overlap into one density.
 class MuscleVolume {
  public:
   struct Grids;  // the OpenVDB grids: sinew/voxelize_vdb.h
@@ -48,7 +51,7 @@ class MuscleVolume {
   const VoxelSpace& space() const { return space_; }
   std::uint64_t active_voxels() const;  // of the muscle grid
   std::uint64_t tendon_voxels() const;
-  std::uint64_t memory_bytes() const;   // of all three grids
+  std::uint64_t memory_bytes() const;   // of all its grids
   float muscle(std::int64_t i, std::int64_t j, std::int64_t k) const;
   float tendon(std::int64_t i, std::int64_t j, std::int64_t k) const;
   Eigen::Vector3f direction(std::int64_t i, std::int64_t j, std::int64_t k) const;
@@ -74,7 +77,7 @@ struct MuscleVdbExtras {
   double world_scale = 1.0;  // multiplies every grid's world coordinates (0.001: mm to metres)
 };
 
-// Writes grids muscle, tendon (fog volumes), fiber_direction (vec3f), and where given label
+// Writes grids muscle, tendon (fog volumes), fiber_direction (vec3f), fiber_tone, and where given label
 // (Int32 ids), ct and density (CT window mapped to 0..1, replaced by the muscle value where the
 // muscle grid is non-zero, at the CT's resolution; a fog volume), atomically. Metadata:
 // generator, version, source_ct (extras.source), regions, muscles, voxel size (in the scaled

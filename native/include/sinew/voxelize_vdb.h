@@ -9,6 +9,7 @@ namespace sinew {
 struct MuscleVolume::Grids {
   openvdb::FloatGrid::Ptr muscle, tendon;
   openvdb::Vec3SGrid::Ptr fiber_direction;
+  openvdb::FloatGrid::Ptr fiber_tone;
 };
 
 }  // namespace sinew
