@@ -127,12 +127,21 @@ def write_ct_vdb(volume, path, units=DEFAULT_UNITS, folder=None):
                       world_scale(units))
 
 
-def write_blender_ct_vdb(volume, path):
+def volume_centre(volume):
+    """The world centre of the volume's voxel box (the centre of its middle voxel)."""
+    A = np.asarray(volume.index_to_world)
+    return A[:3, :3] @ ((np.asarray(volume.dims, dtype=float) - 1) / 2) + A[:3, 3]
+
+
+def write_blender_ct_vdb(volume, path, shift=(0.0, 0.0, 0.0)):
     """The CT for Cycles, which reads every voxel outside the active ones as 0: values are
     stored minus the minimum (air becomes the 0 background) and the offset is returned
-    (and kept as metadata) for the material to add back."""
+    (and kept as metadata) for the material to add back. `shift` (world units) moves the
+    grid's transform (Blender's CT object keeps its origin at the CT's centre)."""
     offset = float(volume.value_range[0])
-    shifted = _native.Volume(volume.values - offset, volume.index_to_world, volume.units)
+    A = np.array(volume.index_to_world, dtype=float)
+    A[:3, 3] += shift
+    shifted = _native.Volume(volume.values - offset, A, volume.units)
     _native.write_vdb(path, [(CT_GRID, shifted, 0.0, "scalar")],
                       _metadata(volume, os.path.dirname(os.path.abspath(path)), DEFAULT_UNITS,
                                 sinew_value_offset=offset))

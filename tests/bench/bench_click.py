@@ -45,6 +45,7 @@ def inside_blender(args):
     sys.path.insert(0, os.environ.get("SINEW_ADDON_DIR") or os.path.join(ROOT, "build", "addon"))
     import sinew
     from sinew.blender import materials
+    from sinew.blender.ct_object import mm_to_world
 
     sinew.register()
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -69,7 +70,7 @@ def inside_blender(args):
         else:
             materials.set_transfer_function(ct.active_material, tf)
         mm = [sum(A[r][c] * ([*ijk, 1.0][c]) for c in range(4)) for r in range(3)]
-        co = world_to_camera_view(scene, cam, ct.matrix_world @ Vector(mm))
+        co = world_to_camera_view(scene, cam, mm_to_world(ct) @ Vector(mm))
         px = (co.x * scene.render.resolution_x, (1 - co.y) * scene.render.resolution_y)
         assert bpy.ops.sinew.add_mark(camera=cam.name, pixel=px, region_id=ids[name]) == {"FINISHED"}
 

@@ -10,6 +10,7 @@ from mathutils import Vector
 
 from sinew.blender import marks as marks_mod
 from sinew.blender import materials
+from sinew.blender.ct_object import mm_to_world
 
 
 @pytest.fixture
@@ -213,4 +214,4 @@ def test_labels_sit_on_the_ct_right_after_import(addon, small_ct):
     labels = next(o for o in scene.objects if o.get("sinew_labels"))
     bpy.context.view_layer.update()
     assert tuple(labels.matrix_world.to_scale()) == pytest.approx((0.001,) * 3)
-    assert [tuple(r) for r in labels.matrix_world] == [pytest.approx(tuple(r)) for r in ct.matrix_world]
+    assert [tuple(r) for r in labels.matrix_world] == [pytest.approx(tuple(r)) for r in mm_to_world(ct)]

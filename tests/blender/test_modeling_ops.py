@@ -10,6 +10,7 @@ from conftest import mark_phantom
 from mathutils import Vector
 
 import sinew
+from sinew.blender.ct_object import mm_to_world
 
 AXIS_MM = Vector((120.0, 215.0, 330.0))
 
@@ -25,7 +26,7 @@ def classified(scene_with_ct):
 
 def add_plane(scene, ct, dx_mm=7.0):
     """A slicing plane picked with the 3D cursor dx_mm off the axis (in the muscle ring)."""
-    scene.cursor.location = ct.matrix_world @ (AXIS_MM + Vector((dx_mm, 0.0, 0.0)))
+    scene.cursor.location = mm_to_world(ct) @ (AXIS_MM + Vector((dx_mm, 0.0, 0.0)))
     assert bpy.ops.sinew.add_slicing_plane() == {"FINISHED"}
     return bpy.context.active_object
 
@@ -61,7 +62,7 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     assert s.is_slicing_plane and plane.name.startswith("Slicing plane")
     assert s.region_id == next(r.region_id for r in scene.sinew.regions if r.name == "muscle")
     # u along the phantom's long axis (z), through the axis (the ring's centroid), in mm at 0.001.
-    to_mm = ct.matrix_world.inverted() @ plane.matrix_world
+    to_mm = mm_to_world(ct).inverted() @ plane.matrix_world
     u, v = to_mm.col[0].xyz, to_mm.col[1].xyz
     assert abs(u.normalized().z) > 0.99 and u.length == pytest.approx(1.0, abs=1e-6)
     assert abs(v.z) < 0.01
@@ -357,7 +358,7 @@ def test_slicing_plane_needs_a_classification_and_a_muscle_near_the_point(scene_
     scene, ct, cam = scene_with_ct
     before = set(bpy.data.objects.keys())
     with pytest.raises(RuntimeError, match="classify phantom first"):
-        bpy.ops.sinew.add_slicing_plane(point=ct.matrix_world @ (AXIS_MM + Vector((7.0, 0.0, 0.0))))
+        bpy.ops.sinew.add_slicing_plane(point=mm_to_world(ct) @ (AXIS_MM + Vector((7.0, 0.0, 0.0))))
     assert set(bpy.data.objects.keys()) == before
     mark_phantom(scene, ct, cam)
     scene.sinew.fill_unseeded = True
@@ -365,12 +366,12 @@ def test_slicing_plane_needs_a_classification_and_a_muscle_near_the_point(scene_
     before = set(bpy.data.objects.keys())
     # 18 mm off the axis is air, farther than a few voxels from the muscle ring.
     with pytest.raises(RuntimeError, match="no slicing plane"):
-        bpy.ops.sinew.add_slicing_plane(point=ct.matrix_world @ (AXIS_MM + Vector((18.0, 0.0, 0.0))))
+        bpy.ops.sinew.add_slicing_plane(point=mm_to_world(ct) @ (AXIS_MM + Vector((18.0, 0.0, 0.0))))
     with pytest.raises(RuntimeError, match="no region named 'tendon'"):
-        bpy.ops.sinew.add_slicing_plane(region="tendon", point=ct.matrix_world @ AXIS_MM)
+        bpy.ops.sinew.add_slicing_plane(region="tendon", point=mm_to_world(ct) @ AXIS_MM)
     assert set(bpy.data.objects.keys()) == before
     # The bone region, picked by name, gives a plane through the bone cylinder.
-    assert bpy.ops.sinew.add_slicing_plane(region="bone", point=ct.matrix_world @ AXIS_MM) == {"FINISHED"}
+    assert bpy.ops.sinew.add_slicing_plane(region="bone", point=mm_to_world(ct) @ AXIS_MM) == {"FINISHED"}
     assert bpy.context.active_object.sinew_muscle.muscle_name == "bone"
 
 

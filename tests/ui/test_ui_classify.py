@@ -21,6 +21,7 @@ from mathutils import Euler, Vector  # noqa: E402
 
 import sinew  # noqa: E402
 from sinew.blender import materials  # noqa: E402
+from sinew.blender.ct_object import mm_to_world  # noqa: E402
 
 sinew.register()
 
@@ -50,7 +51,7 @@ def ct_object():
 
 def index_to_blender(ct, ijk):
     mm = np.asarray(state["volume"].index_to_world) @ np.array([*ijk, 1.0])
-    return ct.matrix_world @ Vector(mm[:3])
+    return mm_to_world(ct) @ Vector(mm[:3])
 
 
 def pixel_of(ijk):
@@ -200,7 +201,7 @@ def test_click_tissues_classify_and_check_labels():
     assert json.loads(marks[len(MUSCLE)].transfer_function_json)["stops"][1][4] == 0  # ct_bone's clear stop
     # A bone mark is drawn on the tibia's front surface (its first visible voxel).
     ct = ct_object()
-    anchor_mm = ct.matrix_world.inverted() @ marks[len(MUSCLE)].anchor
+    anchor_mm = mm_to_world(ct).inverted() @ marks[len(MUSCLE)].anchor
     i, j, k = BONE[0]
     assert 198 + 55 <= anchor_mm.y <= 198 + j and abs(anchor_mm.x - (121 + i)) < 1.5 \
         and abs(anchor_mm.z - (150 + k)) < 1.5, (tuple(anchor_mm), BONE[0])

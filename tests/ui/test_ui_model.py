@@ -12,6 +12,7 @@ from mathutils import Vector  # noqa: E402
 
 import sinew  # noqa: E402
 from sinew.blender import label_object  # noqa: E402
+from sinew.blender.ct_object import mm_to_world  # noqa: E402
 
 sinew.register()
 errors = []
@@ -49,7 +50,7 @@ def test_model_panel_through_a_built_muscle():
     yield from uitest.open_sidebar_tab(area, "Sinew")
     yield 0.5
     with bpy.context.temp_override(window=window, area=area, region=region):
-        scene.cursor.location = ct.matrix_world @ Vector((127.0, 215.0, 330.0))
+        scene.cursor.location = mm_to_world(ct) @ Vector((127.0, 215.0, 330.0))
         assert bpy.ops.sinew.add_slicing_plane() == {"FINISHED"}
         plane = bpy.context.active_object
         bpy.ops.view3d.view_selected()

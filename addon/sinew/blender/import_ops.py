@@ -34,6 +34,7 @@ class SINEW_OT_import_ct(bpy.types.Operator, ImportHelper):
             o.select_set(False)
         obj.select_set(True)
         context.view_layer.objects.active = obj
+        ct_object.frame_in_views(context, obj)
         s = obj.sinew_ct
         self.report({"INFO"}, f"Sinew: imported {obj.name} {tuple(s.dims)} voxels, "
                               f"spacing {tuple(round(x, 3) for x in s.spacing)}")

@@ -8,7 +8,7 @@ import bpy
 from .. import io
 from ..errors import REPORTED, SinewError
 from . import caches, materials
-from .ct_object import MM_TO_M
+from .ct_object import MM_TO_M, mm_to_world
 
 
 def _region_nodes(mat):
@@ -116,7 +116,7 @@ def show_labels(context, ct_obj, label_volume, region_names):
         obj = bpy.data.objects.new(name, data)
         obj["sinew_labels"] = ct_obj.name
         obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * MM_TO_M
-        obj.matrix_world = ct_obj.matrix_world
+        obj.matrix_world = mm_to_world(ct_obj)
         mat = bpy.data.materials.new(f"{name} colours")
         mat.use_nodes = True
         data.materials.append(mat)

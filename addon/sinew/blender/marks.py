@@ -14,12 +14,13 @@ from .. import _native, classification, io
 from ..errors import SpecError
 from ..transfer import transfer_function
 from . import materials
+from .ct_object import mm_to_world, world_to_mm
 from .scene_queries import region_by_id
 
 
 def view_rays(region, rv3d, ct_obj, x, y, radius):
     """The mark's rays from the 3D view through region pixel (x, y), in the CT's world (mm)."""
-    to_ct = ct_obj.matrix_world.inverted()
+    to_ct = world_to_mm(ct_obj)
     rays = []
     for dx, dy in _native.brush_offsets(radius):
         co = (x + dx, y + dy)
@@ -33,7 +34,7 @@ def view_rays(region, rv3d, ct_obj, x, y, radius):
 
 def camera_spec(scene, cam_obj, ct_obj):
     """A camera object as the session camera (DESIGN 9), in the CT's world (mm)."""
-    to_ct = ct_obj.matrix_world.inverted()
+    to_ct = world_to_mm(ct_obj)
     m = cam_obj.matrix_world
     origin = to_ct @ m.translation
     look_at = to_ct @ (m @ Vector((0, 0, -1)))
@@ -70,7 +71,7 @@ def add_mark(context, ct_obj, region_id, pixel, rays=None, camera=None):
     m.rays_json = json.dumps(rays) if rays is not None else ""
     m.camera_json = json.dumps(camera) if camera is not None else ""
     m.transfer_function_json = json.dumps(tf)
-    m.anchor = ct_obj.matrix_world @ Vector(anchor)
+    m.anchor = mm_to_world(ct_obj) @ Vector(anchor)
     return m
 
 

@@ -12,7 +12,7 @@ from .. import exports, io, modeling
 from ..parameters import MUSCLE_VOLUME
 from . import materials
 from .caches import load_grids
-from .ct_object import MM_TO_M
+from .ct_object import MM_TO_M, mm_to_world
 
 MUSCLE_RED = (*exports.MUSCLE_RED, 1.0)
 TENDON_WHITE = (*exports.TENDON_WHITE, 1.0)
@@ -39,7 +39,7 @@ def show_muscle(context, obj, vdb_path, voxel_size_mm, name, ct_obj):
     object placed with the CT (its grids are in the CT's millimetres) when obj is None."""
     if obj is None or obj.name not in context.scene.objects:
         obj = add_muscle_object(context, vdb_path, voxel_size_mm, name)
-        obj.matrix_world = ct_obj.matrix_world
+        obj.matrix_world = mm_to_world(ct_obj)
     else:
         load_grids(obj.data, vdb_path)
     return obj
@@ -124,7 +124,7 @@ def show_fibers(context, obj, bundle, name, ct_obj):
         obj.show_in_front = True
         obj.color = MUSCLE_RED
         context.scene.collection.objects.link(obj)
-    obj.matrix_world = ct_obj.matrix_world
+    obj.matrix_world = mm_to_world(ct_obj)
     curve = obj.data
     curve.splines.clear()
     points = bundle.points
@@ -170,7 +170,7 @@ def add_surface_object(context, name, vertices_mm, triangles, ct_obj):
     mesh.materials.append(_principled("Sinew tendon" if tendon else "Sinew muscle",
                                       TENDON_WHITE if tendon else MUSCLE_RED))
     obj = bpy.data.objects.new(name, mesh)
-    obj.matrix_world = ct_obj.matrix_world
+    obj.matrix_world = mm_to_world(ct_obj)
     context.scene.collection.objects.link(obj)
     return obj
 
@@ -198,7 +198,7 @@ def add_fiber_curves(context, name, points_mm, tendon, ct_obj, width_mm):
             spline.points.foreach_set("co", np.c_[run, np.ones(len(run))].ravel())
             spline.material_index = int(flags[lo])
     obj = bpy.data.objects.new(name, curve)
-    obj.matrix_world = ct_obj.matrix_world
+    obj.matrix_world = mm_to_world(ct_obj)
     context.scene.collection.objects.link(obj)
     return obj
 

@@ -31,6 +31,8 @@ class SinewCTSettings(bpy.types.PropertyGroup):
                                            description="Voxel spacing in the file's units (mm)")
     value_range: bpy.props.FloatVectorProperty(name="Value range", size=2)
     units: bpy.props.StringProperty(name="Units")
+    centre: bpy.props.FloatVectorProperty(name="Centre", size=3, subtype="XYZ",
+                                          description="The CT's centre in its world (mm): the object's origin")
     preset: bpy.props.EnumProperty(name="Preset", items=_preset_items, update=_apply_preset,
                                    description="Transfer function preset: choosing one rewrites the window and the ramp")
 

@@ -5,7 +5,7 @@ from mathutils import Matrix, Vector
 
 from .. import io
 from ..errors import SinewError
-from .ct_object import MM_TO_M
+from .ct_object import MM_TO_M, denoiser_available
 
 
 def world_bounds(obj):
@@ -56,7 +56,7 @@ def setup_cycles(scene, size, samples):
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = samples
-    scene.cycles.use_denoising = False  # Debian's Blender lacks OpenImageDenoise
+    scene.cycles.use_denoising = denoiser_available()
     scene.cycles.use_adaptive_sampling = False
     # Emission-absorption converges in few samples; a step of two voxels halves the cost
     # and the ramp's opacities are step-corrected by Cycles' own integration.

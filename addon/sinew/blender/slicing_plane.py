@@ -14,6 +14,7 @@ from .. import SlicingPlane, io, sample_plane
 from ..errors import REPORTED, SinewError
 from ..transfer import transfer_function
 from . import label_object, materials
+from .ct_object import mm_to_world, world_to_mm
 from .scene_queries import find_ct
 
 SLICE_BACKGROUND = (0.05, 0.05, 0.05, 1.0)  # outside the volume, unclassified, transparent
@@ -21,7 +22,7 @@ SLICE_BACKGROUND = (0.05, 0.05, 0.05, 1.0)  # outside the volume, unclassified, 
 
 def to_mm(ct_obj):
     """Blender world -> the CT's world millimetres."""
-    return ct_obj.matrix_world.inverted()
+    return world_to_mm(ct_obj)
 
 
 def plane_of(plane_obj, ct_obj):
@@ -36,7 +37,7 @@ def add_plane_object(context, ct_obj, plane, extent_min, extent_max, region_id, 
     mesh = bpy.data.meshes.new("Slicing plane")
     mesh.from_pydata([(s0, t0, 0), (s1, t0, 0), (s1, t1, 0), (s0, t1, 0)], [], [(0, 1, 2, 3)])
     plane_to_mm = Matrix([(*plane.u, 0), (*plane.v, 0), (*plane.normal, 0), (*plane.origin, 1)]).transposed()
-    obj = new_plane_object(mesh, ct_obj.matrix_world @ plane_to_mm, [context.scene.collection])
+    obj = new_plane_object(mesh, mm_to_world(ct_obj) @ plane_to_mm, [context.scene.collection])
     s = obj.sinew_muscle
     s.is_slicing_plane = True
     s.region_id = region_id
