@@ -77,10 +77,29 @@ def mark_anchor(volume, mark, transfer_function):
     viewport draws the mark); raises SinewError when the ray sees nothing of the volume."""
     origins, directions = mark_rays(mark, volume, brush_radius_px=0)
     r = sample_ray(volume, transfer_function, origins[0], directions[0])
-    if not r["hit"] or not r["voxels"]:
+    if not r["hit"]:
+        raise SinewError("the click is outside the CT's box")
+    if not r["voxels"]:
         raise SinewError("the mark's ray sees nothing of the volume under this transfer function")
-    i, j, k = np.unravel_index(r["voxels"][0], tuple(volume.dims), order="F")
+    return _voxel_to_world(volume, r["voxels"][0])
+
+
+def _voxel_to_world(volume, linear_index):
+    i, j, k = np.unravel_index(linear_index, tuple(volume.dims), order="F")
     return _index_point_to_world(volume, np.array([i, j, k], dtype=float))
+
+
+def visible_point(volume, transfer_function, origin, direction):
+    """The world point a viewer sees along a world ray: the voxel of its heaviest visible
+    sample (the largest compositing weight, where the transfer function makes the volume
+    opaque). Raises SinewError when the ray misses the volume's box or sees nothing."""
+    r = sample_ray(volume, transfer_function, origin, direction)
+    if not r["hit"]:
+        raise SinewError("the click is outside the CT's box")
+    if not r["visible"]:
+        raise SinewError("nothing is visible there under this transfer function")
+    heaviest = max(r["visible"], key=lambda i: r["weights"][i])
+    return _voxel_to_world(volume, r["voxels"][heaviest])
 
 
 # The last native classifier, kept for the next classification of the same volume with the same

@@ -365,7 +365,8 @@ def test_slicing_plane_needs_a_classification_and_a_muscle_near_the_point(scene_
     bpy.ops.sinew.classify()
     before = set(bpy.data.objects.keys())
     # 18 mm off the axis is air, farther than a few voxels from the muscle ring.
-    with pytest.raises(RuntimeError, match="no slicing plane"):
+    # The message names the region (not its id) and the tool that puts the cursor in it.
+    with pytest.raises(RuntimeError, match="no slicing plane: .* not in the 'muscle' region: .*Pick in volume"):
         bpy.ops.sinew.add_slicing_plane(point=mm_to_world(ct) @ (AXIS_MM + Vector((18.0, 0.0, 0.0))))
     with pytest.raises(RuntimeError, match="no region named 'tendon'"):
         bpy.ops.sinew.add_slicing_plane(region="tendon", point=mm_to_world(ct) @ AXIS_MM)

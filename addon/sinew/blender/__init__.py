@@ -4,19 +4,20 @@ The one place that registers everything: each module lists its classes (CLASSES)
 it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers itself.
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
 materials, render, marks, slicing_plane, contours, session_io (helpers); import_ops,
-export_ops, marking_ops, classify_ops, region_ops, session_ops, modeling_ops (operators); panels (UI).
+export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops, modeling_ops (operators);
+panels (UI).
 """
 
 import atexit
 
 import bpy
 
-from . import (caches, classify_ops, export_ops, import_ops, marking_ops, marks, modeling_ops, panels, properties,
-               region_ops, session_ops, slicing_plane)
+from . import (caches, classify_ops, export_ops, import_ops, marking_ops, marks, modeling_ops, panels, pick_ops,
+               properties, region_ops, session_ops, slicing_plane)
 
 CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + marking_ops.CLASSES
            + classify_ops.CLASSES + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES
-           + panels.CLASSES)
+           + pick_ops.CLASSES + panels.CLASSES)
 HANDLERS = caches.HANDLERS + slicing_plane.HANDLERS
 MENUS = import_ops.MENUS + export_ops.MENUS
 

@@ -7,7 +7,7 @@ from ..errors import REPORTED, SinewError
 from . import marks, regions
 from .reporting import report_error, reported
 from .scene_queries import active_region, find_ct, require_ct
-from .view3d import viewport_under_mouse
+from .view3d import show_feedback, viewport_under_mouse
 
 _DIGITS = ("ONE", "TWO", "THREE", "FOUR", "FIVE", "SIX", "SEVEN", "EIGHT", "NINE")
 
@@ -37,13 +37,18 @@ class SINEW_OT_mark_points(bpy.types.Operator):
         context.area.tag_redraw()
         return {"RUNNING_MODAL"}
 
-    def _status(self, context):
+    def _status(self, context, refused=None, area=None):
+        """The marking help in the status bar; a refused mark's reason before it and in the
+        header of the view clicked."""
         s = context.scene.sinew
         active = active_region(context.scene)
         keys = "  ".join(f"{i + 1}:{r.name}" for i, r in enumerate(s.regions[:9]))
-        context.workspace.status_text_set(
-            f"Sinew marks — LMB: mark '{active.name if active else '?'}'   {keys}   "
-            f"Backspace: remove last   Esc/RMB: done   ({len(s.marks)} marks)")
+        help_text = (f"LMB: mark '{active.name if active else '?'}'   {keys}   "
+                     f"Backspace: remove last   Esc/RMB: done   ({len(s.marks)} marks)")
+        if refused is None:
+            show_feedback(context, f"Sinew marks — {help_text}")
+        else:
+            show_feedback(context, f"Sinew marks — mark refused: {refused}   {help_text}", area)
 
     def modal(self, context, event):
         s = context.scene.sinew
@@ -71,6 +76,7 @@ class SINEW_OT_mark_points(bpy.types.Operator):
                 self._mark(context, region, rv3d, event.mouse_x - region.x, event.mouse_y - region.y)
             except REPORTED as e:  # a mark that sees nothing must not end the operator
                 report_error(self, e, "mark not added", "WARNING")
+                self._status(context, e, area)
                 return {"RUNNING_MODAL"}
             self.added += 1
             bpy.ops.ed.undo_push(message="Add Sinew mark")
@@ -93,12 +99,11 @@ class SINEW_OT_mark_points(bpy.types.Operator):
     def cancel(self, context):
         # Blender ends the operator itself (a file opened, the window closed).
         marks.running.discard(self)
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
+        show_feedback(context, None)
 
     def _finish(self, context):
         marks.running.discard(self)
-        context.workspace.status_text_set(None)
+        show_feedback(context, None)
         context.area.tag_redraw()
         self.report({"INFO"}, f"Sinew: {self.added} marks added, {len(context.scene.sinew.marks)} in all")
         return {"FINISHED"}

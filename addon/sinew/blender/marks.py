@@ -75,6 +75,14 @@ def add_mark(context, ct_obj, region_id, pixel, rays=None, camera=None):
     return m
 
 
+def visible_point(ct_obj, origin_mm, direction_mm):
+    """The Blender world point the CT shows along a ray of its world (mm), under the transfer
+    function in force (the same sampling as a mark's)."""
+    tf = transfer_function(materials.get_transfer_function(ct_obj.active_material))
+    point = classification.visible_point(io.cached_volume(ct_obj.sinew_ct.source), tf, origin_mm, direction_mm)
+    return mm_to_world(ct_obj) @ Vector(point)
+
+
 def mark_to_session(mark):
     """A mark in the session-file form (DESIGN 9, extended with its explicit rays)."""
     out = {"region": mark.region_id, "pixel": list(mark.pixel)}

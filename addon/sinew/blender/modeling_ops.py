@@ -18,7 +18,7 @@ from .view3d import viewport_under_mouse
 
 
 class SINEW_OT_add_slicing_plane(bpy.types.Operator):
-    """Add a slicing plane through the muscle component near a point (the 3D cursor), along its long axis"""
+    """Add a slicing plane through the muscle component near a point (the 3D cursor: put it in the muscle with Pick in volume), along its long axis"""
 
     bl_idname = "sinew.add_slicing_plane"
     bl_label = "Add slicing plane"
@@ -53,7 +53,12 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
         labels = label_object.label_volume(scene, ct)
         ids = region_ids(scene)
         point_mm = np.array(slicing_plane.to_mm(ct) @ Vector(self.point))
-        ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
+        try:
+            ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
+        except REPORTED:  # the native message names the region by its id
+            raise SinewError(f"the point ({', '.join(f'{x:.0f}' for x in point_mm)}) mm is not in the '{name}' "
+                             f"region: put the 3D cursor in it with Pick in volume (Sinew > Model, or "
+                             f"View > Sinew) and add the plane again") from None
         obj = slicing_plane.add_plane_object(context, ct, ctx.plane, ctx.box_min, ctx.box_max, rid, name)
         why = slicing_plane.try_show_slice(context, obj, ct)
         if why is not None:

@@ -1,4 +1,5 @@
-"""The 3D viewport under the mouse, for Sinew's modal operators (marking, contour editing)."""
+"""The 3D viewport under the mouse and the feedback of Sinew's modal operators (marking,
+picking, contour editing)."""
 
 
 def viewport_under_mouse(context, event):
@@ -19,3 +20,16 @@ def viewport_under_mouse(context, event):
             if r.type == "WINDOW" and inside(r) and r.data is not None:
                 return area, r, r.data
     return None
+
+
+def show_feedback(context, text, area=None):
+    """A modal tool's help and refusals: `text` in the status bar and, where given, in the
+    header of `area` (the 3D view just clicked, where the user looks: Blender's report in the
+    status bar is hidden while the help stands there). None clears both."""
+    if context.workspace is not None:
+        context.workspace.status_text_set(text)
+    if context.window is None:
+        return
+    for a in context.window.screen.areas:
+        if a.type == "VIEW_3D":
+            a.header_text_set(text if a == area else None)
