@@ -20,6 +20,7 @@ SKIN = (0.93, 0.72, 0.60)
 FAT = (0.95, 0.85, 0.45)
 MUSCLE = (0.80, 0.18, 0.14)
 BONE = (0.96, 0.94, 0.86)
+AIR = (0.20, 0.45, 0.90)
 
 PRESETS = {
     # The body surface: everything denser than about -300 HU is skin-coloured and opaque.
@@ -37,6 +38,13 @@ PRESETS = {
         (-1024, 0, 0, 0, 0), (-400, *SKIN, 0), (-250, *SKIN, 0.02), (-150, *FAT, 0.002), (-30, *FAT, 0.001),
         (15, *MUSCLE, 0.04), (60, *MUSCLE, 0.1), (160, *MUSCLE, 0.02), (250, *BONE, 0.3), (600, *BONE, 0.9),
         (1500, *BONE, 1.0)]),
+    # Fat only (about -150..-50 HU) and opaque enough to be what a click sees: the ramp for
+    # marking fat (the demo session's fat marks).
+    "ct_fat": _preset("Fat", [
+        (-1024, 0, 0, 0, 0), (-200, *FAT, 0), (-150, *FAT, 0.3), (-50, *FAT, 0.3), (-20, *FAT, 0)]),
+    # Air only, faint (a box of it surrounds the body): the ramp for marking air.
+    "ct_air": _preset("Air", [
+        (-1024, *AIR, 0.05), (-900, *AIR, 0.05), (-700, 0, 0, 0, 0), (1500, 0, 0, 0, 0)]),
 }
 
 DEFAULT_PRESET = "ct_muscle"

@@ -64,7 +64,9 @@ def _ramp(points):
 
 FAT, MUSCLE, BONE, AIR, SKIN = (0.95, 0.85, 0.45), (0.8, 0.18, 0.14), (0.96, 0.94, 0.86), (0.3, 0.5, 0.9), (0.93, 0.72, 0.6)
 ORGAN = (0.6, 0.35, 0.2)
-RAMPS = {name: {k: p[k] for k in ("window", "interpolation", "stops")} for name, p in PRESETS.items()}
+# The presets the floors were measured with (later presets would change the mixed users' draws).
+RAMPS = {name: {k: PRESETS[name][k] for k in ("window", "interpolation", "stops")}
+         for name in ("ct_skin", "ct_muscle", "ct_bone", "ct_skin_muscle_bone")}
 RAMPS.update({
     # What a user builds by hand: fat yellow and faint, soft tissue red, bone white.
     "soft_tissue": _ramp([(-1024, 0, 0, 0, 0), (-250, *FAT, 0), (-120, *FAT, 0.03), (-40, *FAT, 0.03),
