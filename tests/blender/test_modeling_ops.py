@@ -10,6 +10,7 @@ from conftest import mark_phantom
 from mathutils import Vector
 
 import sinew
+from sinew.blender import muscle_object
 from sinew.blender.ct_object import mm_to_world
 
 AXIS_MM = Vector((120.0, 215.0, 330.0))
@@ -109,6 +110,9 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     co = np.array([tuple(preview.matrix_world @ p.co.xyz) for sp in preview.data.splines for p in sp.points])
     off_axis = np.hypot(co[:, 0] * 1e3 - AXIS_MM.x, co[:, 1] * 1e3 - AXIS_MM.y)
     assert len(co) == 40 * 32 and 4.0 <= off_axis.min() and off_axis.max() <= 10.0
+    # Drawn in the muscle's red (thin tubes with its material), not as black wire lines.
+    assert preview.data.bevel_depth > 0 and tuple(preview.active_material.diffuse_color) == pytest.approx(
+        muscle_object.MUSCLE_RED)
     accepted = json.loads(a["sinew_accepted"])
     assert [tuple(p) for p in accepted] == pytest.approx(control_points(a))
     mtime = os.stat(vdb).st_mtime_ns
@@ -297,7 +301,7 @@ def test_broken_contours_and_sessions_are_reported_and_leave_the_scene(classifie
     def load(session, name):
         p = str(tmp_path / name)
         json.dump(session, open(p, "w"))
-        return bpy.ops.sinew.load_session(filepath=p)
+        return bpy.ops.sinew.load_session(filepath=p, replace_muscles=True)
 
     planes = lambda: [o.name for o in scene.objects if o.sinew_muscle.is_slicing_plane]  # noqa: E731
     before = planes()

@@ -5,7 +5,7 @@ it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
 materials, render, marks, slicing_plane, contours, session_io (helpers); import_ops,
 export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops, modeling_ops (operators);
-panels (UI).
+panels (UI: the sidebar tab and the View > Sinew menu).
 """
 
 import atexit
@@ -19,7 +19,7 @@ CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + markin
            + classify_ops.CLASSES + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES
            + pick_ops.CLASSES + panels.CLASSES)
 HANDLERS = caches.HANDLERS + slicing_plane.HANDLERS
-MENUS = import_ops.MENUS + export_ops.MENUS
+MENUS = import_ops.MENUS + export_ops.MENUS + panels.MENUS
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
 

@@ -111,14 +111,19 @@ def _material(name, voxel_size):
 
 
 PREVIEW_FIBERS = 120  # fibers drawn in the viewport preview: enough to see the bundle's course
+PREVIEW_FIBER_RADIUS_MM = 0.3  # thin enough that 120 fibers do not hide one another
 
 
 def show_fibers(context, obj, bundle, name, ct_obj):
     """A curve object drawing the fiber bundle (world mm, placed with the CT): a viewport
-    preview of the muscle's course, not rendered (the muscle volume is)."""
+    preview of the muscle's course, not rendered (the muscle volume is). Thin tubes in the
+    muscle's red: bare curves draw as lines in the theme's wire colour, a black blob."""
     if obj is None or obj.name not in context.scene.objects:
         curve = bpy.data.curves.new(name, "CURVE")
         curve.dimensions = "3D"
+        curve.bevel_depth = PREVIEW_FIBER_RADIUS_MM  # object space: the CT's millimetres
+        curve.bevel_resolution = 0
+        curve.materials.append(_principled("Sinew muscle", MUSCLE_RED))
         obj = bpy.data.objects.new(name, curve)
         obj.hide_render = True
         obj.show_in_front = True

@@ -1,4 +1,5 @@
-"""The sidebar tab "Sinew" in the 3D View."""
+"""The sidebar tab "Sinew" in the 3D View, and the Sinew menu in the 3D View's View menu
+(Blender 3.4's F3 search finds an operator only through a menu entry)."""
 
 import json
 
@@ -48,16 +49,22 @@ class SINEW_PT_volume(SidebarPanel, bpy.types.Panel):
 
 class SINEW_UL_regions(bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
-        # The sidebar is narrow: the name gets the room; the number key that picks the region
-        # while marking and the mark count stay short; the opacity is edited below the list.
+        # The sidebar is narrow: the number key that picks the region while marking, the
+        # colour and the mark count get fixed widths that fit them (split factors truncated
+        # them at the default width), the name the rest; the opacity is edited below the list.
         n = sum(1 for m in context.scene.sinew.marks if m.region_id == item.region_id)
-        split = layout.split(factor=0.75, align=True)
-        left = split.split(factor=0.3, align=True)
-        left.prop(item, "color", text="")
-        left.prop(item, "name", text="", emboss=False)
-        right = split.row(align=True)
-        right.alignment = "RIGHT"
-        right.label(text=f"{n}" + (f" [{index + 1}]" if index < 9 else ""))
+        row = layout.row(align=True)
+        key = row.row()
+        key.ui_units_x = 0.7
+        key.label(text=f"{index + 1}" if index < 9 else "")
+        colour = row.row()
+        colour.ui_units_x = 1.0
+        colour.prop(item, "color", text="")
+        row.prop(item, "name", text="", emboss=False)
+        count = row.row()
+        count.ui_units_x = 1.0
+        count.alignment = "RIGHT"
+        count.label(text=f"{n}")
 
 
 class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
@@ -70,6 +77,7 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         if find_ct(context) is None:
             layout.label(text="Import a CT volume first")
             return
+        layout.label(text="Key, region, marks:")
         row = layout.row()
         row.template_list("SINEW_UL_regions", "", s, "regions", s, "active_region_index")
         col = row.column(align=True)
@@ -122,10 +130,12 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         if find_ct(context) is None:
             layout.label(text="Import and classify a CT volume first")
             return
+        layout.operator("sinew.pick_in_volume", icon="PIVOT_CURSOR")
         layout.operator("sinew.add_slicing_plane", icon="MESH_PLANE")
+        layout.prop(context.scene.sinew, "show_slicing_planes")
         obj = active_slicing_plane(context)
         if obj is None:
-            layout.label(text="Put the 3D cursor in a muscle, then add a plane")
+            layout.label(text="Pick in volume on a muscle, then add a plane")
             return
         s = obj.sinew_muscle
         layout.label(text=obj.name, icon="MESH_PLANE")
@@ -145,4 +155,40 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         row.operator("sinew.delete_muscle", icon="TRASH")
 
 
-CLASSES = (SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters, SINEW_PT_model)
+class SINEW_MT_view3d(bpy.types.Menu):
+    """Every Sinew operator of the 3D view, so F3 finds them (View > Sinew)"""
+
+    bl_idname = "SINEW_MT_view3d"
+    bl_label = "Sinew"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator("sinew.import_ct", icon="IMPORT")
+        layout.operator("sinew.load_session")
+        layout.operator("sinew.save_session")
+        layout.separator()
+        layout.operator("sinew.mark_points")
+        layout.operator("sinew.remove_last_mark")
+        layout.operator("sinew.clear_marks")
+        layout.operator("sinew.classify")
+        layout.separator()
+        layout.operator("sinew.pick_in_volume", icon="PIVOT_CURSOR")
+        layout.operator("sinew.add_slicing_plane")
+        layout.operator("sinew.update_slice")
+        layout.prop(context.scene.sinew, "show_slicing_planes")
+        layout.operator("sinew.contours_from_strokes")
+        layout.operator("sinew.edit_contour")
+        layout.operator("sinew.build_muscle")
+        layout.operator("sinew.clone_muscle")
+        layout.operator("sinew.delete_muscle")
+        layout.separator()
+        layout.operator("sinew.export")
+
+
+def menu_view(self, context):
+    self.layout.separator()
+    self.layout.menu(SINEW_MT_view3d.bl_idname)
+
+
+CLASSES = (SINEW_MT_view3d, SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters, SINEW_PT_model)
+MENUS = ((bpy.types.VIEW3D_MT_view, menu_view),)

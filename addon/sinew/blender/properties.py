@@ -169,6 +169,9 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
         ("CT", "CT", "The CT only"), ("LABELS", "Labels", "The label volume only"),
         ("BOTH", "Both", "CT and labels")], update=lambda self, ctx: regions.apply_display(ctx.scene))
     last_report: bpy.props.StringProperty()
+    show_slicing_planes: bpy.props.BoolProperty(
+        name="Show slicing planes", default=True, update=lambda self, ctx: slicing_plane.show_planes(ctx.scene),
+        description="Slicing planes in the viewport (they are never rendered): hide them to see the muscles")
 
 
 CLASSES = (SinewCTSettings, SinewMuscleSettings, SinewRegion, SinewMark, SinewClassifySettings)

@@ -15,7 +15,7 @@ from ..errors import REPORTED, SinewError
 from ..transfer import transfer_function
 from . import label_object, materials
 from .ct_object import mm_to_world, world_to_mm
-from .scene_queries import find_ct
+from .scene_queries import find_ct, slicing_planes
 
 SLICE_BACKGROUND = (0.05, 0.05, 0.05, 1.0)  # outside the volume, unclassified, transparent
 
@@ -54,7 +54,18 @@ def new_plane_object(mesh, matrix_world, collections):
     obj.hide_render = True  # a drawing aid, not part of the picture
     for c in collections:
         c.objects.link(obj)
+    scene = bpy.context.scene
+    if not scene.sinew.show_slicing_planes:
+        scene.sinew.show_slicing_planes = True  # the new plane is what the user works on next
     return obj
+
+
+def show_planes(scene):
+    """Shows or hides every slicing plane in the viewport (Show slicing planes): a plane
+    painted with its slice hides the muscle built behind it."""
+    hide = not scene.sinew.show_slicing_planes
+    for obj in slicing_planes(scene):
+        obj.hide_set(hide)
 
 
 def show_slice(context, plane_obj, ct_obj=None):

@@ -1,0 +1,202 @@
+"""The real UI of an artist's first hour (issue 12): an imported CT is framed and shows in
+Material Preview (EEVEE) at usable speed, F12 renders it, F3 finds Sinew's operators, and
+Pick in volume puts the 3D cursor in a muscle so that Add slicing plane works there."""
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+import uitest  # noqa: E402
+from bpy_extras import view3d_utils  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+import sinew  # noqa: E402
+from sinew.blender import label_object, render  # noqa: E402
+from sinew.blender.ct_object import mm_to_world, world_to_mm  # noqa: E402
+
+sinew.register()
+errors = []
+sys.excepthook = lambda kind, value, tb: errors.append(f"{kind.__name__}: {value}")
+
+
+def _projected_box(region, rv3d, obj):
+    """(x0, y0, x1, y1) region pixels of the object's bounding box as the view shows it."""
+    pts = [view3d_utils.location_3d_to_region_2d(region, rv3d, obj.matrix_world @ Vector(c)) for c in obj.bound_box]
+    xs, ys = [p.x for p in pts], [p.y for p in pts]
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def _pixels(path):
+    img = bpy.data.images.load(path)
+    w, h = img.size
+    px = np.array(img.pixels[:], dtype=np.float32).reshape(h, w, 4)[..., :3]  # row 0 at the bottom
+    bpy.data.images.remove(img)
+    return px
+
+
+def test_import_frames_the_ct_and_material_preview_shows_it():
+    window, area, region = uitest.view3d()
+    rv3d = area.spaces.active.region_3d
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        # As File > Import runs it: in the window, so it frames every 3D view.
+        assert bpy.ops.sinew.import_ct(filepath=uitest.DEMO_CT, preset="ct_skin_muscle_bone") == {"FINISHED"}
+    ct = bpy.context.active_object
+    yield 0.5
+    # Framed: the leg fills a good part of the view, about its centre, and its origin is its centre.
+    x0, y0, x1, y1 = _projected_box(region, rv3d, ct)
+    assert (y1 - y0) > 0.5 * region.height or (x1 - x0) > 0.5 * region.width, (x0, y0, x1, y1)
+    assert abs((x0 + x1) / 2 - region.width / 2) < 0.1 * region.width
+    assert abs((y0 + y1) / 2 - region.height / 2) < 0.1 * region.height
+    assert (world_to_mm(ct) @ ct.matrix_world.translation - Vector(ct.sinew_ct.centre)).length < 1e-3
+    area.spaces.active.shading.type = "MATERIAL"  # EEVEE, Blender's defaults but Sinew's volumetrics
+    yield 15.0  # shaders compile, the grid loads
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        t = time.time()
+        bpy.ops.wm.redraw_timer(type="DRAW", iterations=1)
+        redraw_s = time.time() - t
+    print(f"UI: one Material Preview redraw of the leg took {redraw_s:.2f} s")
+    assert redraw_s < 10.0, redraw_s  # the users' settings blocked the UI for ~50 s
+    shown = _pixels(uitest.screenshot("ui_eevee_ct.png"))
+    ct.hide_viewport = True
+    yield 3.0
+    empty = _pixels(uitest.screenshot("ui_eevee_empty.png"))
+    ct.hide_viewport = False
+    box = (slice(region.y + int(y0), region.y + int(y1)), slice(region.x + int(x0), region.x + int(x1)))
+    changed = np.abs(shown[box] - empty[box]).max(axis=-1) > 0.08
+    # The whole leg, not the slab of it that Blender's default volumetric range samples: each
+    # third of the box (bottom, middle, top) shows it.
+    thirds = [part.mean() for part in np.array_split(changed, 3, axis=0)]
+    print(f"UI: the leg changes {', '.join(f'{t:.1%}' for t in thirds)} of its box's thirds in Material Preview")
+    assert min(thirds) > 0.1, thirds
+    assert not errors, errors
+
+
+def test_f12_renders_the_ct():
+    """F12 with the scene as Sinew set it up (Cycles, a camera on the leg): an image, not the
+    blank of a render that asked for a denoiser this Blender lacks."""
+    window, area, region = uitest.view3d()
+    scene = bpy.context.scene
+    ct = next(o for o in bpy.data.objects if o.sinew_ct.is_ct)
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 4
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 200, 300, 100
+    # Blender's Camera to Selected finds no points on a volume: Sinew's framing of the CT.
+    render.frame_camera(scene, ct, (200, 300))
+    windows = set(bpy.context.window_manager.windows[:])
+    ended = []
+    handlers = [(bpy.app.handlers.render_complete, lambda *_: ended.append("complete")),
+                (bpy.app.handlers.render_cancel, lambda *_: ended.append("cancelled"))]
+    for h, fn in handlers:
+        h.append(fn)
+    yield from uitest.key(window, region, "F12")
+    t = time.time()
+    while not ended and time.time() - t < 120:
+        yield 1.0
+    for h, fn in handlers:
+        h.remove(fn)
+    assert ended == ["complete"], ended
+    yield 1.0
+    path = os.path.join(uitest.SCREENSHOTS, "ui_f12.png")
+    bpy.data.images["Render Result"].save_render(filepath=path)
+    px = _pixels(path)
+    h, w, _ = px.shape
+    centre = px[h // 4: 3 * h // 4, w // 4: 3 * w // 4]
+    print(f"UI: F12 image {w}x{h}, centre mean {centre.mean():.3f}, max {centre.max():.3f}")
+    assert (w, h) == (200, 300) and centre.max() > 0.3 and centre.std() > 0.03, (centre.max(), centre.std())
+    for win in set(bpy.context.window_manager.windows[:]) - windows:  # the render window
+        with bpy.context.temp_override(window=win):
+            bpy.ops.wm.window_close()
+    yield 0.5
+    assert not errors, errors
+
+
+def _labeled_phantom(window, area, region):
+    """The phantom of tests/blender (bone r < 4, muscle 4..10, fat 10..13 mm about the axis
+    x = 120, y = 215 mm) imported as a user does, with its exact labels as the classification."""
+    z, y, x = np.mgrid[0:60, 0:30, 0:40]
+    r = np.hypot(x - 20, y - 15)
+    hu = np.full((60, 30, 40), -1024.0, dtype=np.float32)
+    hu[r < 13], hu[r < 10], hu[r < 4] = -100, 50, 1200
+    A = np.eye(4)
+    A[:3, 3] = [100, 200, 300]
+    path = os.path.join(tempfile.mkdtemp(), "phantom.nrrd")
+    sinew.write_nrrd(path, sinew.Volume(hu, A, "HU"))
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.ops.view3d.view_axis(type="FRONT")
+        assert bpy.ops.sinew.import_ct(filepath=path, preset="ct_muscle") == {"FINISHED"}
+    ct = bpy.context.active_object
+    ids = {r.name: r.region_id for r in bpy.context.scene.sinew.regions}
+    lab = np.select([r < 4, r < 10, r < 13], [ids["bone"], ids["muscle"], ids["fat"]], ids["air"])
+    label_object.show_labels(bpy.context, ct, sinew.Volume(lab.astype(np.float32), A, ""), "[]")
+    return ct
+
+
+def _f3(window, region, text):
+    """F3, the words typed, Enter: what a user does to run an operator by name."""
+    yield from uitest.key(window, region, "F3")
+    yield 0.5
+    x, y = region.x + region.width // 2, region.y + region.height // 2
+    for ch in text:
+        kind = "SPACE" if ch == " " else ch.upper()
+        window.event_simulate(type=kind, value="PRESS", unicode=ch, x=x, y=y)
+        window.event_simulate(type=kind, value="RELEASE", x=x, y=y)
+        yield 0.05
+    yield 0.5
+    uitest.screenshot(f"ui_f3_{text.replace(' ', '_')}.png")
+    window.event_simulate(type="RET", value="PRESS", x=x, y=y)
+    window.event_simulate(type="RET", value="RELEASE", x=x, y=y)
+    yield 0.5
+
+
+def _click(window, region, x, y):
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + x, y=region.y + y)
+    yield 0.1
+    window.event_simulate(type="LEFTMOUSE", value="PRESS", x=region.x + x, y=region.y + y)
+    window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=region.x + x, y=region.y + y)
+    yield 0.5
+
+
+def test_f3_pick_in_volume_then_add_a_slicing_plane():
+    """F3 finds Pick in volume; a click beside the CT is refused (the tool goes on), a click on
+    the muscle puts the 3D cursor in it; F3 finds Add slicing plane, which adds the plane there."""
+    window, area, region = uitest.view3d()
+    rv3d = area.spaces.active.region_3d
+    scene = bpy.context.scene
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+    area.spaces.active.shading.type = "SOLID"
+    ct = _labeled_phantom(window, area, region)
+    yield 1.0
+    cursor = tuple(scene.cursor.location)
+    yield from _f3(window, region, "pick in volume")
+    header = next(r for r in area.regions if r.type == "HEADER")
+    rows = slice(header.y + 2, header.y + header.height - 2)
+    cols = slice(header.x + header.width // 3, header.x + header.width)
+    before = _pixels(uitest.screenshot("ui_pick_started.png"))[rows, cols]
+    yield from _click(window, region, 150, region.height // 2)  # beside the CT
+    assert tuple(scene.cursor.location) == cursor
+    # The refusal is in the view's header, where the user looks (the status bar holds the help).
+    after = _pixels(uitest.screenshot("ui_pick_refused.png"))[rows, cols]
+    assert (np.abs(after - before).max(axis=-1) > 0.1).mean() > 0.02
+    target = view3d_utils.location_3d_to_region_2d(region, rv3d, mm_to_world(ct) @ Vector((127.0, 215.0, 330.0)))
+    yield from _click(window, region, int(target.x), int(target.y))
+    hit = world_to_mm(ct) @ scene.cursor.location
+    r = np.hypot(hit.x - 120.0, hit.y - 215.0)
+    assert 4.0 <= r <= 10.5 and abs(hit.x - 127.0) < 1.0 and abs(hit.z - 330.0) < 1.0, tuple(hit)
+    yield from _f3(window, region, "add slicing plane")
+    planes = [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
+    assert len(planes) == 1 and planes[0].sinew_muscle.muscle_name == "muscle", planes
+    area.spaces.active.show_region_ui = True
+    yield from uitest.open_sidebar_tab(area, "Sinew")
+    yield 0.5
+    uitest.screenshot("ui_pick_plane.png")
+    assert not errors, errors
+
+
+uitest.run(globals())
