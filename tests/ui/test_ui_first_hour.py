@@ -29,14 +29,6 @@ def _projected_box(region, rv3d, obj):
     return min(xs), min(ys), max(xs), max(ys)
 
 
-def _pixels(path):
-    img = bpy.data.images.load(path)
-    w, h = img.size
-    px = np.array(img.pixels[:], dtype=np.float32).reshape(h, w, 4)[..., :3]  # row 0 at the bottom
-    bpy.data.images.remove(img)
-    return px
-
-
 def test_import_frames_the_ct_and_material_preview_shows_it():
     window, area, region = uitest.view3d()
     rv3d = area.spaces.active.region_3d
@@ -61,10 +53,10 @@ def test_import_frames_the_ct_and_material_preview_shows_it():
         redraw_s = time.time() - t
     print(f"UI: one Material Preview redraw of the leg took {redraw_s:.2f} s")
     assert redraw_s < 10.0, redraw_s  # the users' settings blocked the UI for ~50 s
-    shown = _pixels(uitest.screenshot("ui_eevee_ct.png"))
+    shown = uitest.pixels(uitest.screenshot("ui_eevee_ct.png"))
     ct.hide_viewport = True
     yield 3.0
-    empty = _pixels(uitest.screenshot("ui_eevee_empty.png"))
+    empty = uitest.pixels(uitest.screenshot("ui_eevee_empty.png"))
     ct.hide_viewport = False
     box = (slice(region.y + int(y0), region.y + int(y1)), slice(region.x + int(x0), region.x + int(x1)))
     changed = np.abs(shown[box] - empty[box]).max(axis=-1) > 0.08
@@ -103,7 +95,7 @@ def test_f12_renders_the_ct():
     yield 1.0
     path = os.path.join(uitest.SCREENSHOTS, "ui_f12.png")
     bpy.data.images["Render Result"].save_render(filepath=path)
-    px = _pixels(path)
+    px = uitest.pixels(path)
     h, w, _ = px.shape
     centre = px[h // 4: 3 * h // 4, w // 4: 3 * w // 4]
     print(f"UI: F12 image {w}x{h}, centre mean {centre.mean():.3f}, max {centre.max():.3f}")
@@ -178,11 +170,11 @@ def test_f3_pick_in_volume_then_add_a_slicing_plane():
     header = next(r for r in area.regions if r.type == "HEADER")
     rows = slice(header.y + 2, header.y + header.height - 2)
     cols = slice(header.x + header.width // 3, header.x + header.width)
-    before = _pixels(uitest.screenshot("ui_pick_started.png"))[rows, cols]
+    before = uitest.pixels(uitest.screenshot("ui_pick_started.png"))[rows, cols]
     yield from _click(window, region, 150, region.height // 2)  # beside the CT
     assert tuple(scene.cursor.location) == cursor
     # The refusal is in the view's header, where the user looks (the status bar holds the help).
-    after = _pixels(uitest.screenshot("ui_pick_refused.png"))[rows, cols]
+    after = uitest.pixels(uitest.screenshot("ui_pick_refused.png"))[rows, cols]
     assert (np.abs(after - before).max(axis=-1) > 0.1).mean() > 0.02
     target = view3d_utils.location_3d_to_region_2d(region, rv3d, mm_to_world(ct) @ Vector((127.0, 215.0, 330.0)))
     yield from _click(window, region, int(target.x), int(target.y))

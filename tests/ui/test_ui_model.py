@@ -154,8 +154,11 @@ def test_contours_from_strokes_drawn_with_the_annotate_tool():
 
 
 def test_dragging_a_control_point_into_the_bone_is_refused_as_it_happens():
-    """Edit contours: a control point dragged towards the bone stops where the muscle still
-    fits its region; one dragged within the ring follows the mouse; Esc ends."""
+    """Edit contours: the control points are drawn; a control point dragged towards the bone
+    stops where the muscle still fits its region, drawn as refused with the view's header
+    saying why; one dragged within the ring follows the mouse; Esc ends."""
+    from sinew.blender import contour_overlay
+
     from bpy_extras import view3d_utils
 
     window, area, region = uitest.view3d()
@@ -182,9 +185,25 @@ def test_dragging_a_control_point_into_the_bone_is_refused_as_it_happens():
         window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
         yield 0.2
 
+    def colour_at(shot, st):
+        x, y = screen(st)
+        return shot[y - 1:y + 2, x - 1:x + 2].reshape(-1, 3).mean(axis=0)
+
+    def like(rgb, colour):
+        return np.abs(rgb - np.array(colour[:3])).max() < 0.25
+
     point = a.data.splines[0].points[2]
     s0, t0 = point.co[0], point.co[1]
+    shot = uitest.pixels(uitest.screenshot("ui_edit_points.png"))
+    for p in a.data.splines[0].points:  # every control point drawn, in the overlay's colour
+        assert like(colour_at(shot, p.co), contour_overlay.POINT), (tuple(p.co), colour_at(shot, p.co))
+    header = next(r for r in area.regions if r.type == "HEADER")
+    rows, cols = slice(header.y + 2, header.y + header.height - 2), slice(header.x + header.width // 3, header.x + header.width)
     yield from drag((s0, t0), (s0, -3.0))  # through the bone
+    shot = uitest.pixels(uitest.screenshot("ui_edit_refused.png"))
+    assert like(colour_at(shot, point.co), contour_overlay.REFUSED), colour_at(shot, point.co)
+    assert (np.abs(shot[rows, cols] - uitest.pixels(uitest.SCREENSHOTS + "/ui_edit_points.png")[rows, cols])
+            .max(axis=-1) > 0.1).mean() > 0.02  # the reason in the header
     # It stopped where the contour (the B-spline the point pulls, not the point itself) still
     # keeps the muscle in its region: short of the mouse, and a check of it there passes.
     assert -2.5 < point.co[1] < t0, tuple(point.co)

@@ -74,6 +74,17 @@ def screenshot(name):
     return path
 
 
+def pixels(path):
+    """The RGB pixels of a PNG (a screenshot), row 0 at the bottom as window pixels count."""
+    import numpy as np
+
+    img = bpy.data.images.load(path)
+    w, h = img.size
+    px = np.array(img.pixels[:], dtype=np.float32).reshape(h, w, 4)[..., :3]
+    bpy.data.images.remove(img)
+    return px
+
+
 def run(module_globals, timeout_s=300):
     tests = [(n, f) for n, f in module_globals.items() if n.startswith("test_") and callable(f)]
     results = []

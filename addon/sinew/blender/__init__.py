@@ -3,17 +3,17 @@
 The one place that registers everything: each module lists its classes (CLASSES) and, where
 it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers itself.
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
-materials, render, marks, slicing_plane, contours, session_io (helpers); import_ops,
-export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops, modeling_ops (operators);
-panels (UI: the sidebar tab and the View > Sinew menu).
+materials, render, marks, slicing_plane, contours, contour_overlay, session_io (helpers);
+import_ops, export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops,
+modeling_ops (operators); panels (UI: the sidebar tab and the View > Sinew menu).
 """
 
 import atexit
 
 import bpy
 
-from . import (caches, classify_ops, export_ops, import_ops, marking_ops, marks, modeling_ops, panels, pick_ops,
-               properties, region_ops, session_ops, slicing_plane)
+from . import (caches, classify_ops, contour_overlay, export_ops, import_ops, marking_ops, marks, modeling_ops,
+               panels, pick_ops, properties, region_ops, session_ops, slicing_plane)
 
 CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + marking_ops.CLASSES
            + classify_ops.CLASSES + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES
@@ -33,12 +33,14 @@ def register():
     for handlers, fn in HANDLERS:
         handlers.append(fn)
     marks.add_draw_handler()
+    contour_overlay.add_draw_handlers()
     atexit.register(caches.remove_unsaved_cache)
 
 
 def unregister():
     atexit.unregister(caches.remove_unsaved_cache)
     marks.remove_draw_handler()
+    contour_overlay.remove_draw_handlers()
     for handlers, fn in HANDLERS:
         if fn in handlers:
             handlers.remove(fn)

@@ -9,12 +9,12 @@ from mathutils import Vector
 
 from .. import io, modeling, region_context
 from ..errors import REPORTED, SinewError
-from . import contours, label_object, muscle_object, slicing_plane
+from . import contour_overlay, contours, label_object, muscle_object, slicing_plane
 from .caches import new_cache_path
 from .reporting import reported
 from .scene_queries import region_ids, require_ct, require_plane, slicing_planes
 from .session_io import SESSION_KEYS, muscle_entry
-from .view3d import viewport_under_mouse
+from .view3d import show_feedback, viewport_under_mouse
 
 
 class SINEW_OT_add_slicing_plane(bpy.types.Operator):
@@ -169,19 +169,23 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
         # By name: an undo step while editing re-reads the objects (see marking_ops.py).
         self.plane_name, self.ct_name = plane_obj.name, ct.name
         self.dragging = None  # (contour index, point index, position before the drag)
+        self.overlay = contour_overlay.start(plane_obj.name)
         context.window_manager.modal_handler_add(self)
         self._status(context, "drag a control point of a contour")
+        context.area.tag_redraw()
         return {"RUNNING_MODAL"}
 
-    def _status(self, context, text):
-        context.workspace.status_text_set(f"Sinew contours — {text}   LMB drag: move a control point   Esc/RMB: done")
+    def _status(self, context, text, area=None):
+        """The tool's help in the status bar; with `area`, also in that view's header (a
+        refusal, where the user drags)."""
+        show_feedback(context, f"Sinew contours — {text}   LMB drag: move a control point   Esc/RMB: done", area)
 
     def _objects(self):
         plane_obj = bpy.data.objects.get(self.plane_name)
         s = plane_obj.sinew_muscle
         return plane_obj, bpy.data.objects.get(self.ct_name), (s.contour_a, s.contour_b)
 
-    def _move(self, context, region, rv3d, x, y):
+    def _move(self, context, area, region, rv3d, x, y):
         plane_obj, ct, curves = self._objects()
         ci, pi, _ = self.dragging
         hit = contours.point_on_contour_plane(curves[ci], region, rv3d, x, y)
@@ -195,9 +199,10 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
                                           region_ids(context.scene))
         except REPORTED as e:
             ok, why = False, str(e)
+        self.overlay.refused = None if ok else why
         if not ok:
             point.co = before  # refused: the point stays where the muscle still fits
-            self._status(context, f"refused: {why}")
+            self._status(context, f"refused: {why}", area)
         else:
             self._status(context, f"contour {'AB'[ci]} point {pi}")
 
@@ -206,7 +211,7 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
             if self.dragging is not None:  # a drag given up: back where it started
                 ci, pi, start = self.dragging
                 self._objects()[2][ci].data.splines[0].points[pi].co = start
-            context.workspace.status_text_set(None)
+            self._end(context)
             return {"FINISHED"}
         view = viewport_under_mouse(context, event)
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
@@ -220,21 +225,36 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
                 return {"PASS_THROUGH"}  # not on a control point: the viewport's
             ci, pi = picked
             self.dragging = (ci, pi, tuple(curves[ci].data.splines[0].points[pi].co))
+            self.overlay.hot = picked
             return {"RUNNING_MODAL"}
         if event.type == "MOUSEMOVE" and self.dragging is not None and view is not None:
             area, region, rv3d = view
-            self._move(context, region, rv3d, event.mouse_x - region.x, event.mouse_y - region.y)
+            self._move(context, area, region, rv3d, event.mouse_x - region.x, event.mouse_y - region.y)
             area.tag_redraw()
             return {"RUNNING_MODAL"}
+        if event.type == "MOUSEMOVE" and view is not None:  # the point a press would pick
+            area, region, rv3d = view
+            hot = contours.pick_control_point(self._objects()[2], region, rv3d, event.mouse_x - region.x,
+                                              event.mouse_y - region.y, self.PICK_PX)
+            if hot != self.overlay.hot:
+                self.overlay.hot, self.overlay.refused = hot, None
+                area.tag_redraw()
+            return {"PASS_THROUGH"}
         if event.type == "LEFTMOUSE" and event.value == "RELEASE" and self.dragging is not None:
             self.dragging = None
             bpy.ops.ed.undo_push(message="Move Sinew contour point")
             return {"RUNNING_MODAL"}
         return {"PASS_THROUGH"}
 
+    def _end(self, context):
+        contour_overlay.stop()
+        show_feedback(context, None)
+        for area in context.window.screen.areas if context.window is not None else ():
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+
     def cancel(self, context):
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
+        self._end(context)
 
 
 class SINEW_OT_contours_from_strokes(bpy.types.Operator):
