@@ -194,3 +194,20 @@ def test_load_session_asks_before_it_replaces_the_scenes_planes(addon, small_ct,
     assert bpy.ops.sinew.load_session(filepath=path) == {"FINISHED"}
     assert planes() == ["other"]
 
+
+
+def test_pick_then_plane_refuses_a_point_outside_the_region(addon, small_ct):
+    """Pick in volume with add_plane (what Add slicing plane starts when the cursor is not in
+    the muscle) adds the plane at the picked point, or says why not, by the region's name."""
+    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_air")
+    scene = bpy.context.scene
+    ct = bpy.context.active_object
+    label_object.show_labels(bpy.context, ct, _exact_labels(ct), "[]")
+    origin = mm_to_world(ct) @ Vector((138.0, 150.0, 330.0))  # the air in front, far from the muscle
+    direction = mm_to_world(ct).to_3x3() @ Vector((0.0, 1.0, 0.0))
+    with pytest.raises(RuntimeError, match="nothing picked: no slicing plane: .* not in the 'muscle' region"):
+        bpy.ops.sinew.pick_in_volume(origin=origin, direction=direction, add_plane=True)
+    assert not [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
+    assert bpy.ops.sinew.pick_in_volume(origin=origin, direction=direction, add_plane=True, region="air") == {"FINISHED"}
+    (plane,) = [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
+    assert plane.sinew_muscle.muscle_name == "air"

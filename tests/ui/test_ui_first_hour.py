@@ -155,7 +155,8 @@ def _click(window, region, x, y):
 
 def test_f3_pick_in_volume_then_add_a_slicing_plane():
     """F3 finds Pick in volume; a click beside the CT is refused (the tool goes on), a click on
-    the muscle puts the 3D cursor in it; F3 finds Add slicing plane, which adds the plane there."""
+    the muscle puts the 3D cursor in it; F3 finds Add slicing plane, which adds the plane there,
+    and which offers the pick when the cursor is not in the muscle."""
     window, area, region = uitest.view3d()
     rv3d = area.spaces.active.region_3d
     scene = bpy.context.scene
@@ -184,6 +185,17 @@ def test_f3_pick_in_volume_then_add_a_slicing_plane():
     yield from _f3(window, region, "add slicing plane")
     planes = [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
     assert len(planes) == 1 and planes[0].sinew_muscle.muscle_name == "muscle", planes
+    # With the cursor elsewhere (as Shift+right click leaves it), Add slicing plane offers the
+    # pick: the plane follows the click on the muscle.
+    scene.cursor.location = (0.0, 0.0, 0.0)
+    yield from _f3(window, region, "add slicing plane")
+    assert len([o for o in scene.objects if o.sinew_muscle.is_slicing_plane]) == 1
+    target = view3d_utils.location_3d_to_region_2d(region, rv3d, mm_to_world(ct) @ Vector((113.0, 215.0, 320.0)))
+    yield from _click(window, region, int(target.x), int(target.y))
+    hit = world_to_mm(ct) @ scene.cursor.location
+    assert abs(hit.x - 113.0) < 1.0 and abs(hit.z - 320.0) < 1.0, tuple(hit)
+    planes = [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
+    assert len(planes) == 2 and bpy.context.active_object not in planes[:1], planes
     area.spaces.active.show_region_ui = True
     yield from uitest.open_sidebar_tab(area, "Sinew")
     yield 0.5

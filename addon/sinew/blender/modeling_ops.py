@@ -17,8 +17,12 @@ from .session_io import SESSION_KEYS, muscle_entry
 from .view3d import show_feedback, viewport_under_mouse
 
 
+class NotInRegion(SinewError):
+    """The point given for a slicing plane is not in its region."""
+
+
 class SINEW_OT_add_slicing_plane(bpy.types.Operator):
-    """Add a slicing plane through the muscle component near a point (the 3D cursor: put it in the muscle with Pick in volume), along its long axis"""
+    """Add a slicing plane through the muscle component near a point (the 3D cursor; when it is not in the muscle, click the muscle), along its long axis"""
 
     bl_idname = "sinew.add_slicing_plane"
     bl_label = "Add slicing plane"
@@ -26,7 +30,8 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
 
     region: bpy.props.StringProperty(name="Region", default="",
                                      description="Region the muscle lies in; empty: 'muscle', else the active region")
-    point: bpy.props.FloatVectorProperty(name="Point", subtype="XYZ", unit="LENGTH", size=3,
+    # SKIP_SAVE: a remembered point would stand in for the cursor at the next invocation.
+    point: bpy.props.FloatVectorProperty(name="Point", subtype="XYZ", unit="LENGTH", size=3, options={"SKIP_SAVE"},
                                          description="World point in the muscle; unset: the 3D cursor")
 
     def _region(self, scene):
@@ -45,20 +50,37 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
 
     @reported("no slicing plane")
     def execute(self, context):
+        return self._add(context)
+
+    @reported("no slicing plane")
+    def invoke(self, context, event):
+        try:
+            return self._add(context)
+        except NotInRegion as e:
+            if self.properties.is_property_set("point") or context.window is None:
+                raise
+            # The cursor is elsewhere (Shift+right click leaves it outside a volume): offer
+            # Pick in volume, which adds the plane where the user clicks.
+            bpy.ops.sinew.pick_in_volume("INVOKE_DEFAULT", add_plane=True, region=self.region)
+            self.report({"INFO"}, f"Sinew: {e.region_name} is not at the 3D cursor: click it in the 3D view")
+            return {"CANCELLED"}
+
+    def _add(self, context):
         scene = context.scene
         ct = require_ct(context)
-        if not self.properties.is_property_set("point"):
-            self.point = scene.cursor.location
+        point = self.point if self.properties.is_property_set("point") else scene.cursor.location
         name, rid = self._region(scene)
         labels = label_object.label_volume(scene, ct)
         ids = region_ids(scene)
-        point_mm = np.array(slicing_plane.to_mm(ct) @ Vector(self.point))
+        point_mm = np.array(slicing_plane.to_mm(ct) @ Vector(point))
         try:
             ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
         except REPORTED:  # the native message names the region by its id
-            raise SinewError(f"the point ({', '.join(f'{x:.0f}' for x in point_mm)}) mm is not in the '{name}' "
-                             f"region: put the 3D cursor in it with Pick in volume (Sinew > Model, or "
-                             f"View > Sinew) and add the plane again") from None
+            e = NotInRegion(f"the point ({', '.join(f'{x:.0f}' for x in point_mm)}) mm is not in the '{name}' "
+                            f"region: put the 3D cursor in it with Pick in volume (Sinew > Model, or "
+                            f"View > Sinew) and add the plane again")
+            e.region_name = name
+            raise e from None
         obj = slicing_plane.add_plane_object(context, ct, ctx.plane, ctx.box_min, ctx.box_max, rid, name)
         why = slicing_plane.try_show_slice(context, obj, ct)
         if why is not None:

@@ -3,6 +3,7 @@ cursor placement (Shift+right click) finds no surface on a volume and puts the c
 depth 0, outside the CT."""
 
 import bpy
+from bpy_extras import view3d_utils
 from mathutils import Vector
 
 from ..errors import REPORTED, SinewError
@@ -24,6 +25,9 @@ class SINEW_OT_pick_in_volume(bpy.types.Operator):
                                           description="World origin of the ray (scripts; a click casts its own)")
     direction: bpy.props.FloatVectorProperty(name="Ray direction", subtype="XYZ", size=3, default=(0, 0, -1),
                                              description="World direction of the ray")
+    # Started by Add slicing plane when the cursor was not in the muscle: the plane follows the pick.
+    add_plane: bpy.props.BoolProperty(options={"HIDDEN", "SKIP_SAVE"})
+    region: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})
 
     @classmethod
     def poll(cls, context):
@@ -31,22 +35,30 @@ class SINEW_OT_pick_in_volume(bpy.types.Operator):
 
     @reported("nothing picked")
     def execute(self, context):
-        ct = require_ct(context)
-        to_mm = world_to_mm(ct)
-        self._place(context, ct, to_mm @ Vector(self.origin), (to_mm.to_3x3() @ Vector(self.direction)).normalized())
+        self._pick(context, require_ct(context))
         return {"FINISHED"}
 
-    def _place(self, context, ct, origin_mm, direction_mm):
-        point = marks.visible_point(ct, origin_mm, direction_mm)
+    def _pick(self, context, ct):
+        """The cursor where the ray (origin, direction) sees the CT; with add_plane, the plane
+        there (SinewError when it is not in the region)."""
+        to_mm = world_to_mm(ct)
+        point = marks.visible_point(ct, to_mm @ Vector(self.origin),
+                                    (to_mm.to_3x3() @ Vector(self.direction)).normalized())
         context.scene.cursor.location = point
         self.report({"INFO"}, "Sinew: 3D cursor at ({:.3f}, {:.3f}, {:.3f}) m, in {}".format(*point, ct.name))
+        if self.add_plane:
+            try:
+                bpy.ops.sinew.add_slicing_plane(region=self.region)
+            except RuntimeError as e:  # its report, raised
+                raise SinewError(str(e).strip().removeprefix("Error: ").removeprefix("Sinew: ")) from None
 
     def invoke(self, context, event):
         if context.window is None:
             return self.execute(context)
         self.ct_name = require_ct(context).name
         context.window_manager.modal_handler_add(self)
-        show_feedback(context, "Sinew pick — LMB: put the 3D cursor on what the CT shows there   Esc/RMB: cancel")
+        then = "   then a slicing plane there" if self.add_plane else ""
+        show_feedback(context, f"Sinew pick — LMB: put the 3D cursor on what the CT shows there{then}   Esc/RMB: cancel")
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event):
@@ -59,15 +71,18 @@ class SINEW_OT_pick_in_volume(bpy.types.Operator):
         if view is None:
             return {"PASS_THROUGH"}
         area, region, rv3d = view
-        ct = bpy.data.objects.get(self.ct_name)
+        co = (event.mouse_x - region.x, event.mouse_y - region.y)
+        # The click's ray kept as the operator's, so that Redo picks the same point.
+        self.origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, co)
+        self.direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, co)
         try:
+            ct = bpy.data.objects.get(self.ct_name)
             if ct is None:
                 raise SinewError("the CT volume is gone")
-            (ray,) = marks.view_rays(region, rv3d, ct, event.mouse_x - region.x, event.mouse_y - region.y, 0)
-            self._place(context, ct, Vector(ray[:3]), Vector(ray[3:]))
+            self._pick(context, ct)
         except REPORTED as e:  # a miss must not end the tool: say where the user looks
             report_error(self, e, "nothing picked", "WARNING")
-            show_feedback(context, f"Sinew pick — nothing picked: {e}   LMB: try again   Esc/RMB: cancel", area)
+            show_feedback(context, f"Sinew pick — refused: {e}   LMB: try again   Esc/RMB: cancel", area)
             return {"RUNNING_MODAL"}
         show_feedback(context, None)
         area.tag_redraw()
