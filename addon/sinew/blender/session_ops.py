@@ -6,6 +6,7 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 from .. import io
 from ..errors import SinewError
 from ..session import load_session
+from . import ct_object
 from .reporting import reported
 from .scene_queries import require_ct, slicing_planes
 from .session_io import scene_to_session, session_into_scene
@@ -52,8 +53,14 @@ class SINEW_OT_load_session(bpy.types.Operator, ImportHelper):
             names = ", ".join(o.sinew_muscle.muscle_name for o in planes)
             raise SinewError(f"{self.filepath} has muscles that would replace the scene's slicing planes ({names}): "
                              f"tick 'Replace slicing planes' in the file browser, or save them first")
+        before = set(bpy.data.objects)
         ct = session_into_scene(context, session, base)
         context.view_layer.objects.active = ct
+        if ct not in before:  # imported by the session: framed as File > Import frames it
+            for o in context.view_layer.objects:
+                o.select_set(False)
+            ct.select_set(True)
+            ct_object.frame_in_views(context, ct)
         self.report({"INFO"}, f"Sinew: loaded {len(context.scene.sinew.marks)} marks")
         return {"FINISHED"}
 
