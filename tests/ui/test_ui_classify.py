@@ -288,6 +288,24 @@ def test_backspace_removes_the_last_mark():
     assert not marking_running() and len(marks) == n + 1
 
 
+def test_a_click_beside_the_ct_is_refused_where_the_user_looks():
+    """A click outside the CT's box adds no mark and says so in the view's header (the status
+    bar holds the marking help); marking goes on."""
+    setup()
+    marks = bpy.context.scene.sinew.marks
+    n = len(marks)
+    window, area, region = uitest.view3d()
+    header = next(r for r in area.regions if r.type == "HEADER")
+    rows, cols = slice(header.y + 2, header.y + header.height - 2), slice(header.x + header.width // 3, header.x + header.width)
+    yield from start_marking()
+    before = uitest.pixels(uitest.screenshot("ui_marking_started.png"))[rows, cols]
+    yield from click((-25, 85, 175))  # 25 voxels left of the CT's box: the ray misses it
+    assert len(marks) == n and marking_running()
+    after = uitest.pixels(uitest.screenshot("ui_marking_refused.png"))[rows, cols]
+    assert (np.abs(after - before).max(axis=-1) > 0.1).mean() > 0.02
+    yield from press("ESC")
+
+
 def test_marking_started_from_the_sidebar_button():
     """The usual way in: the panel's button, whose context region is the sidebar. Clicks
     in the viewport mark; clicks over the sidebar are the sidebar's."""

@@ -24,7 +24,6 @@ VOLUMETRIC_START_M = 0.01
 VOLUMETRIC_END_SIZES = 20.0
 VOLUMETRIC_TILE = "8"
 VOLUMETRIC_SAMPLES = 128
-VOLUMETRIC_DISTRIBUTION = 0.8
 
 
 def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
@@ -75,7 +74,7 @@ def denoiser_available():
 def prepare_scene(scene, size_m):
     """The scene settings the CT needs to show: Cycles renders (F12) and previews only
     denoise where a denoiser exists, and EEVEE's volumetrics (Material Preview) sample the
-    CT's depth instead of Blender's default 0.1..100 m, where a 0.3 m leg gets a sample or two."""
+    CT's depth instead of Blender's default 0.1..100 m, which shows a slab of a leg or nothing."""
     denoise = denoiser_available()
     scene.cycles.use_denoising = scene.cycles.use_denoising and denoise
     scene.cycles.use_preview_denoising = scene.cycles.use_preview_denoising and denoise
@@ -84,7 +83,6 @@ def prepare_scene(scene, size_m):
     eevee.volumetric_end = VOLUMETRIC_END_SIZES * size_m
     eevee.volumetric_tile_size = VOLUMETRIC_TILE
     eevee.volumetric_samples = VOLUMETRIC_SAMPLES
-    eevee.volumetric_sample_distribution = VOLUMETRIC_DISTRIBUTION
 
 
 def frame_in_views(context, obj):
