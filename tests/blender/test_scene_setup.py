@@ -208,6 +208,7 @@ def test_pick_then_plane_refuses_a_point_outside_the_region(addon, small_ct):
     with pytest.raises(RuntimeError, match="nothing picked: no slicing plane: .* not in the 'muscle' region"):
         bpy.ops.sinew.pick_in_volume(origin=origin, direction=direction, add_plane=True)
     assert not [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
-    assert bpy.ops.sinew.pick_in_volume(origin=origin, direction=direction, add_plane=True, region="air") == {"FINISHED"}
+    assert bpy.ops.sinew.pick_in_volume(origin=origin, direction=direction, add_plane=True,
+                                        region="air") == {"FINISHED"}
     (plane,) = [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
     assert plane.sinew_muscle.muscle_name == "air"

@@ -296,7 +296,8 @@ def test_a_click_beside_the_ct_is_refused_where_the_user_looks():
     n = len(marks)
     window, area, region = uitest.view3d()
     header = next(r for r in area.regions if r.type == "HEADER")
-    rows, cols = slice(header.y + 2, header.y + header.height - 2), slice(header.x + header.width // 3, header.x + header.width)
+    rows = slice(header.y + 2, header.y + header.height - 2)
+    cols = slice(header.x + header.width // 3, header.x + header.width)
     yield from start_marking()
     before = uitest.pixels(uitest.screenshot("ui_marking_started.png"))[rows, cols]
     yield from click((-25, 85, 175))  # 25 voxels left of the CT's box: the ray misses it

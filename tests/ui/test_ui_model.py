@@ -198,7 +198,8 @@ def test_dragging_a_control_point_into_the_bone_is_refused_as_it_happens():
     for p in a.data.splines[0].points:  # every control point drawn, in the overlay's colour
         assert like(colour_at(shot, p.co), contour_overlay.POINT), (tuple(p.co), colour_at(shot, p.co))
     header = next(r for r in area.regions if r.type == "HEADER")
-    rows, cols = slice(header.y + 2, header.y + header.height - 2), slice(header.x + header.width // 3, header.x + header.width)
+    rows = slice(header.y + 2, header.y + header.height - 2)
+    cols = slice(header.x + header.width // 3, header.x + header.width)
     yield from drag((s0, t0), (s0, -3.0))  # through the bone
     shot = uitest.pixels(uitest.screenshot("ui_edit_refused.png"))
     assert like(colour_at(shot, point.co), contour_overlay.REFUSED), colour_at(shot, point.co)

@@ -18,7 +18,11 @@ from .view3d import show_feedback, viewport_under_mouse
 
 
 class NotInRegion(SinewError):
-    """The point given for a slicing plane is not in its region."""
+    """The point given for a slicing plane is not in its region (`region_name`)."""
+
+    def __init__(self, message, region_name):
+        super().__init__(message)
+        self.region_name = region_name
 
 
 class SINEW_OT_add_slicing_plane(bpy.types.Operator):
@@ -76,11 +80,9 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
         try:
             ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
         except REPORTED:  # the native message names the region by its id
-            e = NotInRegion(f"the point ({', '.join(f'{x:.0f}' for x in point_mm)}) mm is not in the '{name}' "
-                            f"region: put the 3D cursor in it with Pick in volume (Sinew > Model, or "
-                            f"View > Sinew) and add the plane again")
-            e.region_name = name
-            raise e from None
+            raise NotInRegion(f"the point ({', '.join(f'{x:.0f}' for x in point_mm)}) mm is not in the '{name}' "
+                              f"region: put the 3D cursor in it with Pick in volume (Sinew > Model, or "
+                              f"View > Sinew) and add the plane again", name) from None
         obj = slicing_plane.add_plane_object(context, ct, ctx.plane, ctx.box_min, ctx.box_max, rid, name)
         why = slicing_plane.try_show_slice(context, obj, ct)
         if why is not None:

@@ -190,5 +190,6 @@ def menu_view(self, context):
     self.layout.menu(SINEW_MT_view3d.bl_idname)
 
 
-CLASSES = (SINEW_MT_view3d, SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters, SINEW_PT_model)
+CLASSES = (SINEW_MT_view3d, SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters,
+           SINEW_PT_model)
 MENUS = ((bpy.types.VIEW3D_MT_view, menu_view),)

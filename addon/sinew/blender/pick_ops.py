@@ -58,7 +58,8 @@ class SINEW_OT_pick_in_volume(bpy.types.Operator):
         self.ct_name = require_ct(context).name
         context.window_manager.modal_handler_add(self)
         then = "   then a slicing plane there" if self.add_plane else ""
-        show_feedback(context, f"Sinew pick — LMB: put the 3D cursor on what the CT shows there{then}   Esc/RMB: cancel")
+        show_feedback(context,
+                      f"Sinew pick — LMB: put the 3D cursor on what the CT shows there{then}   Esc/RMB: cancel")
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event):

@@ -139,7 +139,8 @@ def apply_session_state(scene, session, ct_obj, volume):
         tf = resolve_spec(mk.get("transfer_function", session.get("transfer_function", "ct_muscle")))
         m.transfer_function_json = json.dumps(tf)
         try:
-            m.anchor = ct_object.mm_to_world(ct_obj) @ Vector(classification.mark_anchor(volume, mk, transfer_function(tf)))
+            anchor = classification.mark_anchor(volume, mk, transfer_function(tf))
+            m.anchor = ct_object.mm_to_world(ct_obj) @ Vector(anchor)
         except SinewError:
             pass  # drawn at the origin; classifying will name the mark that sees nothing
     c = session.get("classification", {})
