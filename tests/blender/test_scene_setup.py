@@ -10,7 +10,7 @@ import pytest
 from mathutils import Matrix, Vector
 
 import sinew
-from sinew.blender import ct_object, label_object, marks
+from sinew.blender import ct_object, label_object, marks, render
 from sinew.blender.ct_object import mm_to_world, world_to_mm
 from sinew.presets import PRESETS
 from sinew.transfer import transfer_function
@@ -128,6 +128,16 @@ def test_the_scene_renders_and_previews_on_this_blender(addon, small_ct):
     size_m = 0.060  # the phantom's longest side
     assert e.volumetric_start <= 0.01 and e.volumetric_end == pytest.approx(ct_object.VOLUMETRIC_END_SIZES * size_m)
     assert e.volumetric_tile_size == ct_object.VOLUMETRIC_TILE and e.volumetric_samples == ct_object.VOLUMETRIC_SAMPLES
+    # A camera on the CT (the empty scene had none), kept when it already shows the CT.
+    cam = scene.camera
+    ct = bpy.context.active_object
+    assert cam is not None and render.camera_coverage(scene, cam, ct) > 0.15
+    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_bone")
+    assert scene.camera == cam
+    # One far away (Blender's startup camera sees a leg as a speck) gives way to a framed one.
+    cam.location = (40.0, -40.0, 30.0)
+    bpy.ops.sinew.import_ct(filepath=small_ct, preset="ct_bone")
+    assert scene.camera != cam and render.camera_coverage(scene, scene.camera, bpy.context.active_object) > 0.15
 
 
 @pytest.mark.parametrize("preset, shown, hidden", [

@@ -69,16 +69,17 @@ def test_import_frames_the_ct_and_material_preview_shows_it():
 
 
 def test_f12_renders_the_ct():
-    """F12 with the scene as Sinew set it up (Cycles, a camera on the leg): an image, not the
-    blank of a render that asked for a denoiser this Blender lacks."""
+    """F12 with the scene as the import set it up (its camera on the leg) in Cycles: an image,
+    not the blank of a render that asked for a denoiser this Blender lacks."""
     window, area, region = uitest.view3d()
     scene = bpy.context.scene
     ct = next(o for o in bpy.data.objects if o.sinew_ct.is_ct)
     scene.render.engine = "CYCLES"
     scene.cycles.samples = 4
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 200, 300, 100
-    # Blender's Camera to Selected finds no points on a volume: Sinew's framing of the CT.
-    render.frame_camera(scene, ct, (200, 300))
+    assert scene.camera is not None, "the import set up no camera"
+    coverage = render.camera_coverage(scene, scene.camera, ct)
+    assert coverage > 0.1, (scene.camera.name, coverage)  # framed for the resolution at import
     windows = set(bpy.context.window_manager.windows[:])
     ended = []
     handlers = [(bpy.app.handlers.render_complete, lambda *_: ended.append("complete")),

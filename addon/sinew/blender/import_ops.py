@@ -6,7 +6,7 @@ import bpy
 from bpy_extras.io_utils import ImportHelper
 
 from ..presets import DEFAULT_PRESET, PRESETS
-from . import ct_object
+from . import ct_object, render
 from .reporting import reported
 
 
@@ -35,6 +35,7 @@ class SINEW_OT_import_ct(bpy.types.Operator, ImportHelper):
         obj.select_set(True)
         context.view_layer.objects.active = obj
         ct_object.frame_in_views(context, obj)
+        render.ensure_camera_on(context.scene, obj)
         s = obj.sinew_ct
         self.report({"INFO"}, f"Sinew: imported {obj.name} {tuple(s.dims)} voxels, "
                               f"spacing {tuple(round(x, 3) for x in s.spacing)}")

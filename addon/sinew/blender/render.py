@@ -1,6 +1,7 @@
 """Cycles render set-up for CT scenes, usable in background mode."""
 
 import bpy
+from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Matrix, Vector
 
 from .. import io
@@ -50,6 +51,31 @@ def frame_camera(scene, obj, size, side=-1):
     spec = {"type": "ORTHO", "origin": list((centre + Vector((0, side * 2 * extent.length, 0))) / MM_TO_M),
             "look_at": list(centre / MM_TO_M), "up": [0, 0, 1], "ortho_scale": ortho / MM_TO_M}
     return camera_from_spec(scene, spec)
+
+
+def camera_coverage(scene, cam, obj):
+    """The share of the camera's frame the object's bounding box covers (clipped to the
+    frame; 0 when it lies behind the camera)."""
+    bpy.context.view_layer.update()
+    pts = [world_to_camera_view(scene, cam, obj.matrix_world @ Vector(c)) for c in obj.bound_box]
+    if any(p.z <= 0 for p in pts):
+        return 0.0
+    lo = [max(0.0, min(p[i] for p in pts)) for i in (0, 1)]
+    hi = [min(1.0, max(p[i] for p in pts)) for i in (0, 1)]
+    return max(0.0, hi[0] - lo[0]) * max(0.0, hi[1] - lo[1])
+
+
+MIN_CAMERA_COVERAGE = 0.05  # below this the CT is a speck in the render (the factory camera's view)
+
+
+def ensure_camera_on(scene, obj):
+    """F12 shows the CT: a scene camera that sees it too small or not at all is replaced by a
+    front view that fits it (Blender's Camera to Selected finds no points on a volume).
+    Returns the new camera, or None when the scene camera already shows it."""
+    if scene.camera is not None and camera_coverage(scene, scene.camera, obj) >= MIN_CAMERA_COVERAGE:
+        return None
+    r = scene.render
+    return frame_camera(scene, obj, (r.resolution_x, r.resolution_y))
 
 
 def setup_cycles(scene, size, samples):

@@ -6,7 +6,7 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 from .. import io
 from ..errors import SinewError
 from ..session import load_session
-from . import ct_object
+from . import ct_object, render
 from .reporting import reported
 from .scene_queries import require_ct, slicing_planes
 from .session_io import scene_to_session, session_into_scene
@@ -61,6 +61,7 @@ class SINEW_OT_load_session(bpy.types.Operator, ImportHelper):
                 o.select_set(False)
             ct.select_set(True)
             ct_object.frame_in_views(context, ct)
+            render.ensure_camera_on(context.scene, ct)
         self.report({"INFO"}, f"Sinew: loaded {len(context.scene.sinew.marks)} marks")
         return {"FINISHED"}
 
