@@ -21,6 +21,7 @@ from mathutils import Euler, Vector  # noqa: E402
 
 import sinew  # noqa: E402
 from sinew.blender import materials  # noqa: E402
+from sinew.blender.ct_object import mm_to_world  # noqa: E402
 
 sinew.register()
 
@@ -50,7 +51,7 @@ def ct_object():
 
 def index_to_blender(ct, ijk):
     mm = np.asarray(state["volume"].index_to_world) @ np.array([*ijk, 1.0])
-    return ct.matrix_world @ Vector(mm[:3])
+    return mm_to_world(ct) @ Vector(mm[:3])
 
 
 def pixel_of(ijk):
@@ -200,7 +201,7 @@ def test_click_tissues_classify_and_check_labels():
     assert json.loads(marks[len(MUSCLE)].transfer_function_json)["stops"][1][4] == 0  # ct_bone's clear stop
     # A bone mark is drawn on the tibia's front surface (its first visible voxel).
     ct = ct_object()
-    anchor_mm = ct.matrix_world.inverted() @ marks[len(MUSCLE)].anchor
+    anchor_mm = mm_to_world(ct).inverted() @ marks[len(MUSCLE)].anchor
     i, j, k = BONE[0]
     assert 198 + 55 <= anchor_mm.y <= 198 + j and abs(anchor_mm.x - (121 + i)) < 1.5 \
         and abs(anchor_mm.z - (150 + k)) < 1.5, (tuple(anchor_mm), BONE[0])
@@ -285,6 +286,25 @@ def test_backspace_removes_the_last_mark():
     assert marking_running()  # Backspace does not end the operator
     yield from press("ESC")
     assert not marking_running() and len(marks) == n + 1
+
+
+def test_a_click_beside_the_ct_is_refused_where_the_user_looks():
+    """A click outside the CT's box adds no mark and says so in the view's header (the status
+    bar holds the marking help); marking goes on."""
+    setup()
+    marks = bpy.context.scene.sinew.marks
+    n = len(marks)
+    window, area, region = uitest.view3d()
+    header = next(r for r in area.regions if r.type == "HEADER")
+    rows = slice(header.y + 2, header.y + header.height - 2)
+    cols = slice(header.x + header.width // 3, header.x + header.width)
+    yield from start_marking()
+    before = uitest.pixels(uitest.screenshot("ui_marking_started.png"))[rows, cols]
+    yield from click((-25, 85, 175))  # 25 voxels left of the CT's box: the ray misses it
+    assert len(marks) == n and marking_running()
+    after = uitest.pixels(uitest.screenshot("ui_marking_refused.png"))[rows, cols]
+    assert (np.abs(after - before).max(axis=-1) > 0.1).mean() > 0.02
+    yield from press("ESC")
 
 
 def test_marking_started_from_the_sidebar_button():

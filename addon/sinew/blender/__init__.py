@@ -3,22 +3,23 @@
 The one place that registers everything: each module lists its classes (CLASSES) and, where
 it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers itself.
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
-materials, render, marks, slicing_plane, contours, collisions, session_io (helpers); import_ops,
-export_ops, marking_ops, classify_ops, region_ops, session_ops, modeling_ops (operators); panels (UI).
+materials, render, marks, slicing_plane, contours, contour_overlay, collisions, session_io
+(helpers); import_ops, export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops,
+modeling_ops (operators); panels (UI: the sidebar tab and the View > Sinew menu).
 """
 
 import atexit
 
 import bpy
 
-from . import (caches, classify_ops, collisions, export_ops, import_ops, marking_ops, marks, modeling_ops, panels, properties,
-               region_ops, session_ops, slicing_plane)
+from . import (caches, classify_ops, collisions, contour_overlay, export_ops, import_ops, marking_ops, marks,
+               modeling_ops, panels, pick_ops, properties, region_ops, session_ops, slicing_plane)
 
 CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + marking_ops.CLASSES
            + classify_ops.CLASSES + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES
-           + collisions.CLASSES + panels.CLASSES)
+           + pick_ops.CLASSES + collisions.CLASSES + panels.CLASSES)
 HANDLERS = caches.HANDLERS + slicing_plane.HANDLERS
-MENUS = import_ops.MENUS + export_ops.MENUS
+MENUS = import_ops.MENUS + export_ops.MENUS + panels.MENUS
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
 
@@ -32,6 +33,7 @@ def register():
     for handlers, fn in HANDLERS:
         handlers.append(fn)
     marks.add_draw_handler()
+    contour_overlay.add_draw_handlers()
     collisions.add_draw_handler()
     atexit.register(caches.remove_unsaved_cache)
 
@@ -39,6 +41,7 @@ def register():
 def unregister():
     atexit.unregister(caches.remove_unsaved_cache)
     marks.remove_draw_handler()
+    contour_overlay.remove_draw_handlers()
     collisions.remove_draw_handler()
     for handlers, fn in HANDLERS:
         if fn in handlers:

@@ -10,6 +10,7 @@ import gpu
 from gpu_extras.batch import batch_for_shader
 from mathutils import Vector
 
+from .ct_object import mm_to_world
 from .scene_queries import region_by_id, region_ids, require_plane, slicing_planes
 from .session_io import SESSION_KEYS
 
@@ -23,7 +24,8 @@ def remember(plane_obj, ct_obj, check, refused):
     """Keeps a refused build on the plane: its colliding points (the native PenetrationResult,
     CT mm) for the highlight and the panel, and the contours' control points as refused
     (`refused`, per contour), which Shrink to fit and Build anyway start from."""
-    points = [tuple(ct_obj.matrix_world @ Vector(p)) for p in check.hit_points]
+    to_world = mm_to_world(ct_obj)
+    points = [tuple(to_world @ Vector(p)) for p in check.hit_points]
     plane_obj[COLLISIONS] = json.dumps({"points": points, "labels": list(check.hit_labels),
                                         "stations": len(check.colliding_stations), "contours": refused})
 

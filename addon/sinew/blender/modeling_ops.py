@@ -9,16 +9,24 @@ from mathutils import Vector
 
 from .. import io, modeling, region_context
 from ..errors import REPORTED, CollisionError, SinewError
-from . import collisions, contours, label_object, muscle_object, slicing_plane
+from . import collisions, contour_overlay, contours, label_object, muscle_object, slicing_plane
 from .caches import new_cache_path
 from .reporting import reported
 from .scene_queries import region_ids, require_ct, require_plane, slicing_planes
 from .session_io import SESSION_KEYS, muscle_entry
-from .view3d import viewport_under_mouse
+from .view3d import show_feedback, viewport_under_mouse
+
+
+class NotInRegion(SinewError):
+    """The point given for a slicing plane is not in its region (`region_name`)."""
+
+    def __init__(self, message, region_name):
+        super().__init__(message)
+        self.region_name = region_name
 
 
 class SINEW_OT_add_slicing_plane(bpy.types.Operator):
-    """Add a slicing plane through the muscle component near a point (the 3D cursor), along its long axis"""
+    """Add a slicing plane through the muscle component near a point (the 3D cursor; when it is not in the muscle, click the muscle), along its long axis"""
 
     bl_idname = "sinew.add_slicing_plane"
     bl_label = "Add slicing plane"
@@ -26,7 +34,8 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
 
     region: bpy.props.StringProperty(name="Region", default="",
                                      description="Region the muscle lies in; empty: 'muscle', else the active region")
-    point: bpy.props.FloatVectorProperty(name="Point", subtype="XYZ", unit="LENGTH", size=3,
+    # SKIP_SAVE: a remembered point would stand in for the cursor at the next invocation.
+    point: bpy.props.FloatVectorProperty(name="Point", subtype="XYZ", unit="LENGTH", size=3, options={"SKIP_SAVE"},
                                          description="World point in the muscle; unset: the 3D cursor")
 
     def _region(self, scene):
@@ -45,15 +54,35 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
 
     @reported("no slicing plane")
     def execute(self, context):
+        return self._add(context)
+
+    @reported("no slicing plane")
+    def invoke(self, context, event):
+        try:
+            return self._add(context)
+        except NotInRegion as e:
+            if self.properties.is_property_set("point") or context.window is None:
+                raise
+            # The cursor is elsewhere (Shift+right click leaves it outside a volume): offer
+            # Pick in volume, which adds the plane where the user clicks.
+            bpy.ops.sinew.pick_in_volume("INVOKE_DEFAULT", add_plane=True, region=self.region)
+            self.report({"INFO"}, f"Sinew: {e.region_name} is not at the 3D cursor: click it in the 3D view")
+            return {"CANCELLED"}
+
+    def _add(self, context):
         scene = context.scene
         ct = require_ct(context)
-        if not self.properties.is_property_set("point"):
-            self.point = scene.cursor.location
+        point = self.point if self.properties.is_property_set("point") else scene.cursor.location
         name, rid = self._region(scene)
         labels = label_object.label_volume(scene, ct)
         ids = region_ids(scene)
-        point_mm = np.array(slicing_plane.to_mm(ct) @ Vector(self.point))
-        ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
+        point_mm = np.array(slicing_plane.to_mm(ct) @ Vector(point))
+        try:
+            ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
+        except REPORTED:  # the native message names the region by its id
+            raise NotInRegion(f"the point ({', '.join(f'{x:.0f}' for x in point_mm)}) mm is not in the '{name}' "
+                              f"region: put the 3D cursor in it with Pick in volume (Sinew > Model, or "
+                              f"View > Sinew) and add the plane again", name) from None
         obj = slicing_plane.add_plane_object(context, ct, ctx.plane, ctx.box_min, ctx.box_max, rid, name)
         why = slicing_plane.try_show_slice(context, obj, ct)
         if why is not None:
@@ -164,19 +193,23 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
         # By name: an undo step while editing re-reads the objects (see marking_ops.py).
         self.plane_name, self.ct_name = plane_obj.name, ct.name
         self.dragging = None  # (contour index, point index, position before the drag)
+        self.overlay = contour_overlay.start(plane_obj.name)
         context.window_manager.modal_handler_add(self)
         self._status(context, "drag a control point of a contour")
+        context.area.tag_redraw()
         return {"RUNNING_MODAL"}
 
-    def _status(self, context, text):
-        context.workspace.status_text_set(f"Sinew contours — {text}   LMB drag: move a control point   Esc/RMB: done")
+    def _status(self, context, text, area=None):
+        """The tool's help in the status bar; with `area`, also in that view's header (a
+        refusal, where the user drags)."""
+        show_feedback(context, f"Sinew contours — {text}   LMB drag: move a control point   Esc/RMB: done", area)
 
     def _objects(self):
         plane_obj = bpy.data.objects.get(self.plane_name)
         s = plane_obj.sinew_muscle
         return plane_obj, bpy.data.objects.get(self.ct_name), (s.contour_a, s.contour_b)
 
-    def _move(self, context, region, rv3d, x, y):
+    def _move(self, context, area, region, rv3d, x, y):
         plane_obj, ct, curves = self._objects()
         ci, pi, _ = self.dragging
         hit = contours.point_on_contour_plane(curves[ci], region, rv3d, x, y)
@@ -190,9 +223,10 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
                                           region_ids(context.scene))
         except REPORTED as e:
             ok, why = False, str(e)
+        self.overlay.refused = None if ok else why
         if not ok:
             point.co = before  # refused: the point stays where the muscle still fits
-            self._status(context, f"refused: {why}")
+            self._status(context, f"refused: {why}", area)
         else:
             self._status(context, f"contour {'AB'[ci]} point {pi}")
 
@@ -201,7 +235,7 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
             if self.dragging is not None:  # a drag given up: back where it started
                 ci, pi, start = self.dragging
                 self._objects()[2][ci].data.splines[0].points[pi].co = start
-            context.workspace.status_text_set(None)
+            self._end(context)
             return {"FINISHED"}
         view = viewport_under_mouse(context, event)
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
@@ -215,21 +249,36 @@ class SINEW_OT_edit_contour(bpy.types.Operator):
                 return {"PASS_THROUGH"}  # not on a control point: the viewport's
             ci, pi = picked
             self.dragging = (ci, pi, tuple(curves[ci].data.splines[0].points[pi].co))
+            self.overlay.hot = picked
             return {"RUNNING_MODAL"}
         if event.type == "MOUSEMOVE" and self.dragging is not None and view is not None:
             area, region, rv3d = view
-            self._move(context, region, rv3d, event.mouse_x - region.x, event.mouse_y - region.y)
+            self._move(context, area, region, rv3d, event.mouse_x - region.x, event.mouse_y - region.y)
             area.tag_redraw()
             return {"RUNNING_MODAL"}
+        if event.type == "MOUSEMOVE" and view is not None:  # the point a press would pick
+            area, region, rv3d = view
+            hot = contours.pick_control_point(self._objects()[2], region, rv3d, event.mouse_x - region.x,
+                                              event.mouse_y - region.y, self.PICK_PX)
+            if hot != self.overlay.hot:
+                self.overlay.hot, self.overlay.refused = hot, None
+                area.tag_redraw()
+            return {"PASS_THROUGH"}
         if event.type == "LEFTMOUSE" and event.value == "RELEASE" and self.dragging is not None:
             self.dragging = None
             bpy.ops.ed.undo_push(message="Move Sinew contour point")
             return {"RUNNING_MODAL"}
         return {"PASS_THROUGH"}
 
+    def _end(self, context):
+        contour_overlay.stop()
+        show_feedback(context, None)
+        for area in context.window.screen.areas if context.window is not None else ():
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+
     def cancel(self, context):
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
+        self._end(context)
 
 
 class SINEW_OT_contours_from_strokes(bpy.types.Operator):

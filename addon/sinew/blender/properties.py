@@ -31,6 +31,8 @@ class SinewCTSettings(bpy.types.PropertyGroup):
                                            description="Voxel spacing in the file's units (mm)")
     value_range: bpy.props.FloatVectorProperty(name="Value range", size=2)
     units: bpy.props.StringProperty(name="Units")
+    centre: bpy.props.FloatVectorProperty(name="Centre", size=3, subtype="XYZ",
+                                          description="The CT's centre in its world (mm): the object's origin")
     preset: bpy.props.EnumProperty(name="Preset", items=_preset_items, update=_apply_preset,
                                    description="Transfer function preset: choosing one rewrites the window and the ramp")
 
@@ -167,6 +169,9 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
         ("CT", "CT", "The CT only"), ("LABELS", "Labels", "The label volume only"),
         ("BOTH", "Both", "CT and labels")], update=lambda self, ctx: regions.apply_display(ctx.scene))
     last_report: bpy.props.StringProperty()
+    show_slicing_planes: bpy.props.BoolProperty(
+        name="Show slicing planes", default=True, update=lambda self, ctx: slicing_plane.show_planes(ctx.scene),
+        description="Slicing planes in the viewport (they are never rendered): hide them to see the muscles")
 
 
 CLASSES = (SinewCTSettings, SinewMuscleSettings, SinewRegion, SinewMark, SinewClassifySettings)

@@ -14,14 +14,15 @@ from .. import SlicingPlane, io, sample_plane
 from ..errors import REPORTED, SinewError
 from ..transfer import transfer_function
 from . import label_object, materials
-from .scene_queries import find_ct
+from .ct_object import mm_to_world, world_to_mm
+from .scene_queries import find_ct, slicing_planes
 
 SLICE_BACKGROUND = (0.05, 0.05, 0.05, 1.0)  # outside the volume, unclassified, transparent
 
 
 def to_mm(ct_obj):
     """Blender world -> the CT's world millimetres."""
-    return ct_obj.matrix_world.inverted()
+    return world_to_mm(ct_obj)
 
 
 def plane_of(plane_obj, ct_obj):
@@ -36,7 +37,7 @@ def add_plane_object(context, ct_obj, plane, extent_min, extent_max, region_id, 
     mesh = bpy.data.meshes.new("Slicing plane")
     mesh.from_pydata([(s0, t0, 0), (s1, t0, 0), (s1, t1, 0), (s0, t1, 0)], [], [(0, 1, 2, 3)])
     plane_to_mm = Matrix([(*plane.u, 0), (*plane.v, 0), (*plane.normal, 0), (*plane.origin, 1)]).transposed()
-    obj = new_plane_object(mesh, ct_obj.matrix_world @ plane_to_mm, [context.scene.collection])
+    obj = new_plane_object(mesh, mm_to_world(ct_obj) @ plane_to_mm, [context.scene.collection])
     s = obj.sinew_muscle
     s.is_slicing_plane = True
     s.region_id = region_id
@@ -53,7 +54,18 @@ def new_plane_object(mesh, matrix_world, collections):
     obj.hide_render = True  # a drawing aid, not part of the picture
     for c in collections:
         c.objects.link(obj)
+    scene = bpy.context.scene
+    if not scene.sinew.show_slicing_planes:
+        scene.sinew.show_slicing_planes = True  # the new plane is what the user works on next
     return obj
+
+
+def show_planes(scene):
+    """Shows or hides every slicing plane in the viewport (Show slicing planes): a plane
+    painted with its slice hides the muscle built behind it."""
+    hide = not scene.sinew.show_slicing_planes
+    for obj in slicing_planes(scene):
+        obj.hide_set(hide)
 
 
 def show_slice(context, plane_obj, ct_obj=None):
