@@ -420,6 +420,7 @@ std::shared_ptr<MuscleVolume::Grids> assemble_grids(std::vector<BrickOut>& out, 
   g->fiber_direction->setName("fiber_direction");
   g->muscle->setGridClass(openvdb::GRID_FOG_VOLUME);
   g->tendon->setGridClass(openvdb::GRID_FOG_VOLUME);
+  g->fiber_tone->setGridClass(openvdb::GRID_UNKNOWN);  // a shade per fiber, not a density
   // Unit tangents in world axes: they turn with the grid's linear map, not its inverse transpose.
   // No grid class fits a voxel-centred direction field (staggered is for face velocities).
   g->fiber_direction->setGridClass(openvdb::GRID_UNKNOWN);
