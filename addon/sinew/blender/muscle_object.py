@@ -21,7 +21,7 @@ TENDON_WHITE = (*exports.TENDON_WHITE, 1.0)
 KEY_LIGHT = "Sinew key light"
 KEY_LIGHT_FROM = (0.45, -0.55, 0.70)  # where a new key light shines from: front-left-above, world axes
 OPACITY = 0.35  # per output voxel at full fiber weight
-TONE_DEPTH = 0.6  # how much darker a fiber of tone 0 is than one of tone 1
+TONE_DEPTH = 0.8  # how much darker a fiber of tone 0 is than one of tone 1
 
 
 def add_muscle_object(context, vdb_path, voxel_size_mm, name="Muscles", units=io.DEFAULT_UNITS):
