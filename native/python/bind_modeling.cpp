@@ -110,7 +110,8 @@ void bind_modeling(py::module_& m) {
       .def("set_control_point", &BSplineCurve::set_control_point, py::arg("index"), py::arg("st"))
       .def_property_readonly("knots", &BSplineCurve::knots)
       .def("evaluate", &BSplineCurve::evaluate, py::arg("t"))
-      .def("support", &BSplineCurve::support, py::arg("index"));
+      .def("support", &BSplineCurve::support, py::arg("index"))
+      .def("reversed", &BSplineCurve::reversed);
 
   py::class_<Contour>(m, "Contour", "A B-spline curve on a slicing plane.")
       .def(py::init([](const SlicingPlane& p, const BSplineCurve& c) { return Contour{p, c}; }), py::arg("plane"),

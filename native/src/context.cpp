@@ -116,7 +116,9 @@ RegionContext region_context(const Volume& labels, int region_id, const Eigen::V
     for (int a = 0; a < 3; ++a) c.spread[a] = std::sqrt(std::max(0.0, s2(a, a) / double(m) - mean[a] * mean[a]));
     c.voxel_count = m;
     c.centroid = point + c.axes * mean;
-    about = point;
+    // Through the point across the plane (its depth), about the near part's centroid in it.
+    const Eigen::Vector3d n = c.axes.col(2);
+    about = c.centroid + n * n.dot(point - c.centroid);
   }
   c.box_min.setConstant(1e300);
   c.box_max.setConstant(-1e300);

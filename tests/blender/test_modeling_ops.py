@@ -88,8 +88,11 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     # The curves follow their plane.
     plane.location.z += 0.002
     bpy.context.view_layer.update()
+    # The strokes ran up (s -20 -> 20): the contours run proximal first (from the top), so the
+    # rear tendon lands at the distal end.
     assert (a.matrix_world @ Vector(control_points(a)[0][:3])).z == pytest.approx(
-        (plane.matrix_world @ Vector((-20.0, 5.5, 0.0))).z, abs=1e-6)
+        (plane.matrix_world @ Vector((20.0, 5.5, 0.0))).z, abs=1e-6)
+    assert control_points(b)[0][0] == pytest.approx(20.0, abs=1e-3) and control_points(b)[-1][0] < 0
     plane.location.z -= 0.002
     bpy.context.view_layer.update()
 

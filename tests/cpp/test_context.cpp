@@ -203,11 +203,16 @@ TEST(RegionContext, NearRadiusSizesThePlaneToThePartNearThePoint) {
   const RegionContext near = region_context(v, kMuscle, point, -1, -1, 12.0);
   EXPECT_GT(std::abs(near.axes.col(0).z()), 0.999);
   EXPECT_LT((near.axes - whole.axes).norm(), 1e-9);
-  EXPECT_LT((near.plane.origin - point).norm(), 1e-9);
+  const Eigen::Vector3d n = near.plane.u.cross(near.plane.v);
+  EXPECT_LT(std::abs((near.plane.origin - point).dot(n)), 1e-9);  // the plane passes through the point
+  EXPECT_LT((near.plane.origin - point).norm(), 1.0);
   EXPECT_NEAR(whole.box_max[1] - whole.box_min[1], 79.0, 1.0);
   EXPECT_NEAR(near.box_max[1] - near.box_min[1], 23.0, 1.5);  // voxel centres within 12 mm
   EXPECT_NEAR(near.box_max[0] - near.box_min[0], 99.0, 1.0);
   EXPECT_LT(near.voxel_count, whole.voxel_count / 3);
   EXPECT_LT(std::abs((near.centroid - point).dot(near.axes.col(1))), 1.0);
+  // A point nearer the region's back: the plane moves to its depth, not the centroid's.
+  const RegionContext deeper = region_context(v, kMuscle, Eigen::Vector3d(70, 26, 60), -1, -1, 12.0);
+  EXPECT_NEAR(deeper.plane.origin.y(), 26.0, 1e-9);
   EXPECT_THROW(region_context(v, kMuscle, point, -1, -1, -1.0), Error);
 }

@@ -269,4 +269,35 @@ def test_a_refused_build_is_highlighted_and_shrink_to_fit_builds_it():
     assert not errors, errors
 
 
+def test_align_view_to_plane_shows_its_proximal_and_distal_ends():
+    """Align view to plane looks straight at the plane, proximal end up; the plane's ends are
+    labelled (text in the overlay's colour near each end) and the contours carry arrowheads."""
+    from sinew.blender import plane_overlay
+
+    window, area, region = uitest.view3d()
+    plane = next(o for o in bpy.data.objects if o.sinew_muscle.is_slicing_plane)
+    ct = next(o for o in bpy.data.objects if o.type == "VOLUME" and o.sinew_ct.is_ct)
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.context.view_layer.objects.active = plane
+        assert bpy.ops.sinew.align_view_to_plane() == {"FINISHED"}
+    yield 1.0
+    rv3d = area.spaces.active.region_3d
+    normal = plane.matrix_world.col[2].xyz.normalized()
+    assert (rv3d.view_rotation @ Vector((0, 0, 1)) - normal).length < 1e-4 and rv3d.view_perspective == "ORTHO"
+    proximal, distal = plane_overlay.plane_ends(plane, ct)
+    from bpy_extras import view3d_utils
+    top = view3d_utils.location_3d_to_region_2d(region, rv3d, proximal)
+    bottom = view3d_utils.location_3d_to_region_2d(region, rv3d, distal)
+    assert top.y > bottom.y  # proximal up on screen
+    path = uitest.screenshot("ui_model_aligned.png")
+    image = bpy.data.images.load(path)
+    px = np.array(image.pixels[:]).reshape(image.size[1], image.size[0], 4)
+    bpy.data.images.remove(image)
+    text = (px[..., 0] > 0.9) & (px[..., 1] > 0.85) & (px[..., 2] > 0.45) & (px[..., 2] < 0.75)
+    for end in (top, bottom):
+        x, y = int(region.x + end.x), int(region.y + end.y)  # screenshot rows count from the bottom
+        assert text[y - 12:y + 12, x - 80:x + 80].sum() > 10, f"no end label near {end}"
+    assert not errors, errors
+
+
 uitest.run(globals())

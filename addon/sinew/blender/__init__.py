@@ -3,7 +3,7 @@
 The one place that registers everything: each module lists its classes (CLASSES) and, where
 it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers itself.
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
-materials, render, marks, slicing_plane, contours, contour_overlay, collisions, session_io
+materials, render, marks, slicing_plane, plane_overlay, contours, contour_overlay, collisions, session_io
 (helpers); import_ops, export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops,
 modeling_ops (operators); panels (UI: the sidebar tab and the View > Sinew menu).
 """
@@ -13,7 +13,7 @@ import atexit
 import bpy
 
 from . import (caches, classify_ops, collisions, contour_overlay, export_ops, import_ops, marking_ops, marks,
-               modeling_ops, panels, pick_ops, properties, region_ops, session_ops, slicing_plane)
+               modeling_ops, panels, pick_ops, plane_overlay, properties, region_ops, session_ops, slicing_plane)
 
 CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + marking_ops.CLASSES
            + classify_ops.CLASSES + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES
@@ -35,6 +35,7 @@ def register():
     marks.add_draw_handler()
     contour_overlay.add_draw_handlers()
     collisions.add_draw_handler()
+    plane_overlay.add_draw_handler()
     atexit.register(caches.remove_unsaved_cache)
 
 
@@ -43,6 +44,7 @@ def unregister():
     marks.remove_draw_handler()
     contour_overlay.remove_draw_handlers()
     collisions.remove_draw_handler()
+    plane_overlay.remove_draw_handler()
     for handlers, fn in HANDLERS:
         if fn in handlers:
             handlers.remove(fn)

@@ -9,7 +9,7 @@ import numpy as np
 from bpy_extras import view3d_utils
 from mathutils import Matrix, Vector
 
-from .. import fit_contour
+from .. import Contour, fit_contour
 from ..errors import SinewError
 from .slicing_plane import plane_of, to_mm
 
@@ -45,8 +45,17 @@ def fit_strokes(context, plane_obj, ct_obj):
                          "one along each side of the muscle")
     plane, m = plane_of(plane_obj, ct_obj), np.array(to_mm(ct_obj))
     n_ctrl = plane_obj.sinew_muscle.control_points
-    return [fit_contour(plane, pts @ m[:3, :3].T + m[:3, 3], n_ctrl, f"stroke {side}")
-            for side, pts in zip("AB", strokes[-2:])]
+    fitted = [fit_contour(plane, pts @ m[:3, :3].T + m[:3, 3], n_ctrl, f"stroke {side}")
+              for side, pts in zip("AB", strokes[-2:])]
+    return [proximal_first(c) for c in fitted]
+
+
+def proximal_first(contour):
+    """The contour running from its proximal end (up the CT's z: superior, the limb's origin)
+    to its distal end, so the rear tendon lands at the insertion however the stroke ran."""
+    if contour.evaluate(1.0)[2] > contour.evaluate(0.0)[2]:
+        return Contour(contour.plane, contour.curve.reversed())
+    return contour
 
 
 def set_nurbs(curve, points):

@@ -5,7 +5,7 @@ sinew.modeling and the native core the modeling."""
 
 import bpy
 import numpy as np
-from mathutils import Vector
+from mathutils import Matrix, Vector
 
 from .. import io, modeling, region_context
 from ..errors import REPORTED, CollisionError, SinewError
@@ -34,6 +34,9 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
 
     region: bpy.props.StringProperty(name="Region", default="",
                                      description="Region the muscle lies in; empty: 'muscle', else the active region")
+    width: bpy.props.FloatProperty(name="Width (mm)", default=60.0, min=0.0, soft_max=300.0,
+                                   description="How much of the region across the plane: within half this of the "
+                                               "point (a limb's muscles are one region); 0: all of it")
     # SKIP_SAVE: a remembered point would stand in for the cursor at the next invocation.
     point: bpy.props.FloatVectorProperty(name="Point", subtype="XYZ", unit="LENGTH", size=3, options={"SKIP_SAVE"},
                                          description="World point in the muscle; unset: the 3D cursor")
@@ -78,7 +81,7 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
         ids = region_ids(scene)
         point_mm = np.array(slicing_plane.to_mm(ct) @ Vector(point))
         try:
-            ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1))
+            ctx = region_context(labels, rid, point_mm, ids.get("bone", -1), ids.get("skin", -1), self.width / 2)
         except REPORTED:  # the native message names the region by its id
             raise NotInRegion(f"the point ({', '.join(f'{x:.0f}' for x in point_mm)}) mm is not in the '{name}' "
                               f"region: put the 3D cursor in it with Pick in volume (Sinew > Model, or "
@@ -93,6 +96,30 @@ class SINEW_OT_add_slicing_plane(bpy.types.Operator):
         slicing_plane.select_only(context, obj)
         self.report({"INFO"}, f"Sinew: slicing plane through {ctx.voxel_count} {name} voxels, "
                               f"{ctx.box_max[0] - ctx.box_min[0]:.0f} mm along the long axis")
+        return {"FINISHED"}
+
+
+class SINEW_OT_align_view_to_plane(bpy.types.Operator):
+    """Look straight at the slicing plane, orthographic, its proximal end up: the view to draw strokes in"""
+
+    bl_idname = "sinew.align_view_to_plane"
+    bl_label = "Align view to plane"
+
+    @reported("cannot align the view")
+    def execute(self, context):
+        plane_obj, _ = require_plane(context)
+        rv3d = context.region_data
+        if rv3d is None or context.space_data is None or context.space_data.type != "VIEW_3D":
+            raise SinewError("run it over a 3D view")
+        m = plane_obj.matrix_world
+        u, v, n = (m.col[i].xyz.normalized() for i in range(3))
+        # The view's right, up and back: -v, u (proximal up) and the plane's normal.
+        rv3d.view_rotation = Matrix((-v, u, n)).transposed().to_quaternion()
+        corners = [m @ vert.co for vert in plane_obj.data.vertices]
+        rv3d.view_location = sum(corners, Vector()) / len(corners)
+        rv3d.view_perspective = "ORTHO"
+        # An orthographic view shows about 0.6 view distances across its height: the whole plane.
+        rv3d.view_distance = 1.8 * max((a - b).length for a in corners for b in corners)
         return {"FINISHED"}
 
 
@@ -379,5 +406,5 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
                                                     f"{s.muscle_name} volume", ct)
 
 
-CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_update_slice, SINEW_OT_contours_from_strokes,
-           SINEW_OT_edit_contour, SINEW_OT_build_muscle, SINEW_OT_clone_muscle, SINEW_OT_delete_muscle)
+CLASSES = (SINEW_OT_add_slicing_plane, SINEW_OT_align_view_to_plane, SINEW_OT_update_slice,
+           SINEW_OT_contours_from_strokes, SINEW_OT_edit_contour, SINEW_OT_build_muscle, SINEW_OT_clone_muscle, SINEW_OT_delete_muscle)

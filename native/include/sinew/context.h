@@ -33,7 +33,8 @@ struct RegionContext {
 // muscle on in a region that holds many (a limb's muscles are one component): the axes stay
 // the whole component's (the limb's direction), but voxel_count, centroid, spread, box and
 // plane are of its voxels within near_radius of the line through the point along the long
-// axis, the plane through the point itself.
+// axis; the plane passes through the point, its origin the near part's centroid moved along
+// the plane's normal to the point's depth.
 RegionContext region_context(const Volume& labels, int region_id, const Eigen::Vector3d& point,
                              int bone_id = -1, int skin_id = -1, double near_radius = 0.0);
 
