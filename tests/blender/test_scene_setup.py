@@ -124,6 +124,8 @@ def test_the_scene_renders_and_previews_on_this_blender(addon, small_ct):
     available = ct_object.denoiser_available()
     assert available == bool(__import__("_cycles").with_openimagedenoise)
     assert scene.cycles.use_denoising == available and scene.cycles.use_preview_denoising == available
+    assert scene.cycles.preview_samples == ct_object.PREVIEW_SAMPLES  # Blender's 1024 took 20-40 s to settle
+    assert scene.cycles.volume_preview_step_rate >= ct_object.PREVIEW_VOLUME_STEP_RATE
     e = scene.eevee
     size_m = 0.060  # the phantom's longest side
     assert e.volumetric_start <= 0.01 and e.volumetric_end == pytest.approx(ct_object.VOLUMETRIC_END_SIZES * size_m)

@@ -24,6 +24,10 @@ VOLUMETRIC_START_M = 0.01
 VOLUMETRIC_END_SIZES = 20.0
 VOLUMETRIC_TILE = "8"
 VOLUMETRIC_SAMPLES = 128
+# Cycles' rendered viewport: a preview that settles in seconds on a CPU, not the 1024 samples
+# at the render's volume step Blender starts with (20-40 s after each classification here).
+PREVIEW_SAMPLES = 16
+PREVIEW_VOLUME_STEP_RATE = 4.0
 
 
 def add_ct_object(context, volume, tf_spec, name, preset="CUSTOM"):
@@ -73,11 +77,14 @@ def denoiser_available():
 
 def prepare_scene(scene, size_m):
     """The scene settings the CT needs to show: Cycles renders (F12) and previews only
-    denoise where a denoiser exists, and EEVEE's volumetrics (Material Preview) sample the
+    denoise where a denoiser exists, the rendered viewport previews in few samples at a
+    coarse volume step, and EEVEE's volumetrics (Material Preview) sample the
     CT's depth instead of Blender's default 0.1..100 m, which shows a slab of a leg or nothing."""
     denoise = denoiser_available()
     scene.cycles.use_denoising = scene.cycles.use_denoising and denoise
     scene.cycles.use_preview_denoising = scene.cycles.use_preview_denoising and denoise
+    scene.cycles.preview_samples = min(scene.cycles.preview_samples or PREVIEW_SAMPLES, PREVIEW_SAMPLES)
+    scene.cycles.volume_preview_step_rate = max(scene.cycles.volume_preview_step_rate, PREVIEW_VOLUME_STEP_RATE)
     eevee = scene.eevee
     eevee.volumetric_start = min(eevee.volumetric_start, VOLUMETRIC_START_M)
     eevee.volumetric_end = VOLUMETRIC_END_SIZES * size_m
