@@ -1,7 +1,5 @@
-import math
 import os
 import subprocess
-import sys
 
 import bpy
 import numpy as np

@@ -45,22 +45,28 @@ def test_batch_with_a_bad_session_exits_nonzero_with_the_field(tmp_path):
     assert "transfer_function.window" in r.stderr
 
 
-def test_batch_renders_labels_and_muscles(addon, small_ct, tmp_path):
-    # Phantom (see conftest): axis at (120, 215) mm, bone r < 4, muscle 4..10, fat 10..13.
+def labeled_muscle_session(ct_path, side_a_x, side_b_x):
+    """A session on the phantom (see conftest: axis at (120, 215) mm, bone r < 4, muscle 4..10,
+    fat 10..13) that classifies it from two marks and models one muscle whose sides run along z
+    at x = side_a_x and side_b_x mm."""
     bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
     muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
                                                    [0.43, 1, 0, 0, 0.5], [0.44, 1, 0, 0, 0]]}
-    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]
-    session = tmp_path / "s.json"
-    session.write_text(json.dumps({
-        "sinew_session": 1, "volume": {"path": small_ct}, "transfer_function": "ct_muscle",
+    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]  # noqa: E731
+    return {
+        "sinew_session": 1, "volume": {"path": ct_path}, "transfer_function": "ct_muscle",
         "regions": [{"id": 1, "name": "muscle"}, {"id": 2, "name": "bone"}],
         "marks": [{"region": 2, "ray": {"origin": [120, 150, 330], "direction": [0, 1, 0]}, "transfer_function": bone_tf},
                   {"region": 1, "ray": {"origin": [127, 150, 330], "direction": [0, 1, 0]}, "transfer_function": muscle_tf}],
         "classification": {"fill_unseeded": True},
         "muscles": [{"name": "m", "plane": {"origin": [127, 215, 330], "u": [0, 0, 1], "v": [1, 0, 0]},
-                     "strokes": [side(125.5), side(128.5)], "fiber_count": 30, "stations": 24}],
-        "output": {"dir": "out", "render": {"size": [40, 60], "samples": 2}}}))
+                     "strokes": [side(side_a_x), side(side_b_x)], "fiber_count": 30, "stations": 24}],
+        "output": {"dir": "out", "render": {"size": [40, 60], "samples": 2}}}
+
+
+def test_batch_renders_labels_and_muscles(addon, small_ct, tmp_path):
+    session = tmp_path / "s.json"
+    session.write_text(json.dumps(labeled_muscle_session(small_ct, 125.5, 128.5)))
     r = run_batch(session)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr
     out = tmp_path / "out"
@@ -89,20 +95,8 @@ def test_batch_renders_labels_and_muscles(addon, small_ct, tmp_path):
 def test_batch_refuses_a_muscle_that_leaves_its_region_unless_the_session_says(small_ct, tmp_path):
     """Headless, a muscle whose side runs into the bone is refused (exit 2, nothing rendered);
     on_collision "shrink" builds it narrower, clear of the bone."""
-    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]
-    bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
-    muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
-                                                   [0.43, 1, 0, 0, 0.5], [0.44, 1, 0, 0, 0]]}
-    doc = {
-        "sinew_session": 1, "volume": {"path": small_ct}, "transfer_function": "ct_muscle",
-        "regions": [{"id": 1, "name": "muscle"}, {"id": 2, "name": "bone"}],
-        "marks": [{"region": 2, "ray": {"origin": [120, 150, 330], "direction": [0, 1, 0]}, "transfer_function": bone_tf},
-                  {"region": 1, "ray": {"origin": [127, 150, 330], "direction": [0, 1, 0]}, "transfer_function": muscle_tf}],
-        "classification": {"fill_unseeded": True},
-        # Side a at x = 122.5 mm: inside the bone (r < 4 mm about x = 120).
-        "muscles": [{"name": "m", "plane": {"origin": [127, 215, 330], "u": [0, 0, 1], "v": [1, 0, 0]},
-                     "strokes": [side(122.5), side(128.5)], "fiber_count": 30, "stations": 24}],
-        "output": {"dir": "out", "render": {"size": [40, 60], "samples": 2}}}
+    # Side a at x = 122.5 mm: inside the bone (r < 4 mm about x = 120).
+    doc = labeled_muscle_session(small_ct, 122.5, 128.5)
     session = tmp_path / "s.json"
     session.write_text(json.dumps(doc))
     r = run_batch(session)

@@ -7,7 +7,7 @@ import json
 import bpy
 import numpy as np
 import pytest
-from mathutils import Matrix, Vector
+from mathutils import Vector
 
 import sinew
 from sinew.blender import ct_object, label_object, marks, render

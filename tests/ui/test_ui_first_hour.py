@@ -3,7 +3,6 @@ Material Preview (EEVEE) at usable speed, F12 renders it, F3 finds Sinew's opera
 Pick in volume puts the 3D cursor in a muscle so that Add slicing plane works there."""
 import os
 import sys
-import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -14,7 +13,7 @@ from bpy_extras import view3d_utils  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
 import sinew  # noqa: E402
-from sinew.blender import label_object, render  # noqa: E402
+from sinew.blender import render  # noqa: E402
 from sinew.blender.ct_object import mm_to_world, world_to_mm  # noqa: E402
 
 sinew.register()
@@ -109,25 +108,13 @@ def test_f12_renders_the_ct():
 
 
 def _labeled_phantom(window, area, region):
-    """The phantom of tests/blender (bone r < 4, muscle 4..10, fat 10..13 mm about the axis
-    x = 120, y = 215 mm) imported as a user does, with its exact labels as the classification."""
-    z, y, x = np.mgrid[0:60, 0:30, 0:40]
-    r = np.hypot(x - 20, y - 15)
-    hu = np.full((60, 30, 40), -1024.0, dtype=np.float32)
-    hu[r < 13], hu[r < 10], hu[r < 4] = -100, 50, 1200
-    A = np.eye(4)
-    A[:3, 3] = [100, 200, 300]
-    path = os.path.join(tempfile.mkdtemp(), "phantom.nrrd")
-    sinew.write_nrrd(path, sinew.Volume(hu, A, "HU"))
-    with bpy.context.temp_override(window=window, area=area, region=region):
-        bpy.ops.view3d.view_axis(type="FRONT")
-        assert bpy.ops.sinew.import_ct(filepath=path, preset="ct_muscle") == {"FINISHED"}
-    ct = bpy.context.active_object
-    ids = {r.name: r.region_id for r in bpy.context.scene.sinew.regions}
-    lab = np.select([r < 4, r < 10, r < 13], [ids["bone"], ids["muscle"], ids["fat"]], ids["air"])
-    label_object.show_labels(bpy.context, ct, sinew.Volume(lab.astype(np.float32), A, ""), "[]")
-    return ct
+    """The labeled phantom (uitest.labeled_phantom) imported as a user does, in a front view."""
+    def import_ct(path):
+        with bpy.context.temp_override(window=window, area=area, region=region):
+            bpy.ops.view3d.view_axis(type="FRONT")
+            assert bpy.ops.sinew.import_ct(filepath=path, preset="ct_muscle") == {"FINISHED"}
 
+    return uitest.labeled_phantom(import_ct)
 
 def _f3(window, region, text):
     """F3, the words typed, Enter: what a user does to run an operator by name."""

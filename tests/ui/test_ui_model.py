@@ -2,7 +2,6 @@
 built muscle; the sidebar must draw at every step without a Python error."""
 import os
 import sys
-import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bpy  # noqa: E402
@@ -21,43 +20,24 @@ sys.excepthook = lambda kind, value, tb: errors.append(f"{kind.__name__}: {value
 
 
 def _labeled_phantom():
-    """The phantom of tests/blender (bone r < 4, muscle 4..10, fat 10..13 mm about z) with
-    its exact label volume as the classification's result."""
-    z, y, x = np.mgrid[0:60, 0:30, 0:40]
-    r = np.hypot(x - 20, y - 15)
-    hu = np.full((60, 30, 40), -1024.0, dtype=np.float32)
-    hu[r < 13], hu[r < 10], hu[r < 4] = -100, 50, 1200
-    A = np.eye(4)
-    A[:3, 3] = [100, 200, 300]
-    path = os.path.join(tempfile.mkdtemp(), "phantom.nrrd")
-    sinew.write_nrrd(path, sinew.Volume(hu, A, "HU"))
-    bpy.ops.sinew.import_ct(filepath=path, preset="ct_muscle")
-    ct = bpy.context.active_object
-    ids = {r.name: r.region_id for r in bpy.context.scene.sinew.regions}
-    lab = np.select([r < 4, r < 10, r < 13], [ids["bone"], ids["muscle"], ids["fat"]], ids["air"])
-    label_object.show_labels(bpy.context, ct, sinew.Volume(lab.astype(np.float32), A, ""), "[]")
-    return ct
+    return uitest.labeled_phantom(lambda path: bpy.ops.sinew.import_ct(filepath=path, preset="ct_muscle"))
 
 
-def test_model_panel_through_a_built_muscle():
-    window, area, region = uitest.view3d()
+def _plane_with_contours(window, area, region, ts):
+    """A new phantom scene, a slicing plane through its muscle ring and contours fitted to two
+    strokes along it at plane coordinates t = ts (mm); returns the plane."""
     scene = bpy.context.scene
     with bpy.context.temp_override(window=window, area=area, region=region):
         for obj in list(bpy.data.objects):
             bpy.data.objects.remove(obj)
         ct = _labeled_phantom()
-        area.spaces.active.show_region_ui = True
-    yield from uitest.open_sidebar_tab(area, "Sinew")
-    yield 0.5
-    with bpy.context.temp_override(window=window, area=area, region=region):
         scene.cursor.location = mm_to_world(ct) @ Vector((127.0, 215.0, 330.0))
         assert bpy.ops.sinew.add_slicing_plane() == {"FINISHED"}
         plane = bpy.context.active_object
         bpy.ops.view3d.view_selected()
-    yield 0.5
     gp = scene.grease_pencil = bpy.data.grease_pencils.new("Annotations")
     frame = gp.layers.new("Note").frames.new(scene.frame_current)
-    for t in (5.5, 8.5):
+    for t in ts:
         stroke = frame.strokes.new()
         stroke.points.add(30)
         for p, s in zip(stroke.points, np.linspace(-20, 20, 30)):
@@ -65,6 +45,17 @@ def test_model_panel_through_a_built_muscle():
     plane.sinew_muscle.fiber_count, plane.sinew_muscle.stations = 60, 32
     with bpy.context.temp_override(window=window, area=area, region=region):
         assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    return plane
+
+
+def test_model_panel_through_a_built_muscle():
+    window, area, region = uitest.view3d()
+    area.spaces.active.show_region_ui = True
+    yield from uitest.open_sidebar_tab(area, "Sinew")
+    yield 0.5
+    plane = _plane_with_contours(window, area, region, (5.5, 8.5))
+    yield 0.5
+    with bpy.context.temp_override(window=window, area=area, region=region):
         assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
     yield 1.0
     path = uitest.screenshot("ui_model.png")
@@ -233,25 +224,8 @@ def _magenta_pixels(path):
 
 def test_a_refused_build_is_highlighted_and_shrink_to_fit_builds_it():
     window, area, region = uitest.view3d()
-    scene = bpy.context.scene
+    plane = _plane_with_contours(window, area, region, (2.5, 8.5))  # t = 2.5 mm: in the bone (r < 4 mm)
     with bpy.context.temp_override(window=window, area=area, region=region):
-        for obj in list(bpy.data.objects):
-            bpy.data.objects.remove(obj)
-        ct = _labeled_phantom()
-        scene.cursor.location = mm_to_world(ct) @ Vector((127.0, 215.0, 330.0))
-        assert bpy.ops.sinew.add_slicing_plane() == {"FINISHED"}
-        plane = bpy.context.active_object
-        bpy.ops.view3d.view_selected()
-    gp = scene.grease_pencil = bpy.data.grease_pencils.new("Annotations")
-    frame = gp.layers.new("Note").frames.new(scene.frame_current)
-    for t in (2.5, 8.5):  # t = 2.5 mm: one side inside the bone (r < 4 mm)
-        stroke = frame.strokes.new()
-        stroke.points.add(30)
-        for p, s in zip(stroke.points, np.linspace(-20, 20, 30)):
-            p.co = plane.matrix_world @ Vector((s, t, 0.0))
-    plane.sinew_muscle.fiber_count, plane.sinew_muscle.stations = 60, 32
-    with bpy.context.temp_override(window=window, area=area, region=region):
-        assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
         try:
             bpy.ops.sinew.build_muscle()
             raise AssertionError("a muscle into the bone was built")

@@ -21,6 +21,32 @@ SCREENSHOTS = os.path.join(os.path.dirname(ADDON_DIR), "screenshots")
 DEMO_CT = os.path.join(ROOT, "data", "demo", "vhf_leg_right_1mm.nhdr")
 
 
+def labeled_phantom(import_ct):
+    """The phantom of tests/blender (bone r < 4, muscle 4..10, fat 10..13 mm about the axis
+    x = 120, y = 215 mm): written as an NRRD, imported by `import_ct(path)` (as the test's user
+    does), its exact labels shown as the classification's result. Returns the CT object."""
+    import numpy as np
+    import tempfile
+
+    import sinew
+    from sinew.blender import label_object
+
+    z, y, x = np.mgrid[0:60, 0:30, 0:40]
+    r = np.hypot(x - 20, y - 15)
+    hu = np.full((60, 30, 40), -1024.0, dtype=np.float32)
+    hu[r < 13], hu[r < 10], hu[r < 4] = -100, 50, 1200
+    A = np.eye(4)
+    A[:3, 3] = [100, 200, 300]
+    path = os.path.join(tempfile.mkdtemp(), "phantom.nrrd")
+    sinew.write_nrrd(path, sinew.Volume(hu, A, "HU"))
+    import_ct(path)
+    ct = bpy.context.active_object
+    ids = {r.name: r.region_id for r in bpy.context.scene.sinew.regions}
+    lab = np.select([r < 4, r < 10, r < 13], [ids["bone"], ids["muscle"], ids["fat"]], ids["air"])
+    label_object.show_labels(bpy.context, ct, sinew.Volume(lab.astype(np.float32), A, ""), "[]")
+    return ct
+
+
 def _args():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     junit = next((a.split("=", 1)[1] for a in argv if a.startswith("--junitxml=")), None)

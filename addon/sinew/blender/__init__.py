@@ -1,7 +1,8 @@
 """Blender side of Sinew: properties, operators, panels. Loaded only inside Blender.
 
 The one place that registers everything: each module lists its classes (CLASSES) and, where
-it has them, app handlers (HANDLERS) and menu entries (MENUS); nothing registers itself.
+it has them, app handlers (HANDLERS), menu entries (MENUS) and 3D-view overlays (OVERLAYS);
+nothing registers itself.
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
 materials, render, marks, slicing_plane, plane_overlay, contours, contour_overlay, collisions, session_io
 (helpers); import_ops, export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops,
@@ -20,6 +21,7 @@ CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + markin
            + pick_ops.CLASSES + collisions.CLASSES + panels.CLASSES)
 HANDLERS = caches.HANDLERS + slicing_plane.HANDLERS
 MENUS = import_ops.MENUS + export_ops.MENUS + panels.MENUS
+OVERLAYS = marks.OVERLAYS + contour_overlay.OVERLAYS + collisions.OVERLAYS + plane_overlay.OVERLAYS
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
 
@@ -32,19 +34,15 @@ def register():
         menu.append(entry)
     for handlers, fn in HANDLERS:
         handlers.append(fn)
-    marks.add_draw_handler()
-    contour_overlay.add_draw_handlers()
-    collisions.add_draw_handler()
-    plane_overlay.add_draw_handler()
+    for overlay in OVERLAYS:
+        overlay.add()
     atexit.register(caches.remove_unsaved_cache)
 
 
 def unregister():
     atexit.unregister(caches.remove_unsaved_cache)
-    marks.remove_draw_handler()
-    contour_overlay.remove_draw_handlers()
-    collisions.remove_draw_handler()
-    plane_overlay.remove_draw_handler()
+    for overlay in OVERLAYS:
+        overlay.remove()
     for handlers, fn in HANDLERS:
         if fn in handlers:
             handlers.remove(fn)

@@ -13,11 +13,10 @@ from mathutils import Vector
 from .ct_object import mm_to_world
 from .scene_queries import region_by_id, region_ids, require_plane, slicing_planes
 from .session_io import SESSION_KEYS
+from .view3d import Overlay
 
 COLLISIONS = "sinew_collisions"  # on a plane object: the last refused build's hit points (Blender world)
 COLOUR = (1.0, 0.1, 0.6, 1.0)    # magenta: no region colour, and plain on CT grey and label colours
-
-_draw_handle = None
 
 
 def remember(plane_obj, ct_obj, check, refused):
@@ -118,17 +117,5 @@ def draw_collisions():
     gpu.state.point_size_set(1.0)
 
 
-def add_draw_handler():
-    global _draw_handle
-    if not bpy.app.background:
-        _draw_handle = bpy.types.SpaceView3D.draw_handler_add(draw_collisions, (), "WINDOW", "POST_VIEW")
-
-
-def remove_draw_handler():
-    global _draw_handle
-    if _draw_handle is not None:
-        bpy.types.SpaceView3D.draw_handler_remove(_draw_handle, "WINDOW")
-        _draw_handle = None
-
-
+OVERLAYS = (Overlay(draw_collisions),)
 CLASSES = (SINEW_OT_toggle_allowed_region,)

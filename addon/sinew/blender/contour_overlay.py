@@ -9,6 +9,8 @@ import gpu
 from bpy_extras import view3d_utils
 from gpu_extras.batch import batch_for_shader
 
+from .view3d import Overlay
+
 # Colours no region and no slice uses by default: the points stand out on labels and CT alike.
 POINT = (0.1, 0.9, 1.0, 1.0)
 HOT = (1.0, 0.55, 0.0, 1.0)
@@ -27,7 +29,6 @@ class EditState:
 
 
 state = None
-_handles = []
 
 
 def start(plane_name):
@@ -93,12 +94,4 @@ def _draw_refusal():
     blf.disable(0, blf.SHADOW)
 
 
-def add_draw_handlers():
-    if not bpy.app.background:
-        _handles.append(bpy.types.SpaceView3D.draw_handler_add(_draw_points, (), "WINDOW", "POST_VIEW"))
-        _handles.append(bpy.types.SpaceView3D.draw_handler_add(_draw_refusal, (), "WINDOW", "POST_PIXEL"))
-
-
-def remove_draw_handlers():
-    while _handles:
-        bpy.types.SpaceView3D.draw_handler_remove(_handles.pop(), "WINDOW")
+OVERLAYS = (Overlay(_draw_points), Overlay(_draw_refusal, "POST_PIXEL"))

@@ -16,6 +16,7 @@ from ..transfer import transfer_function
 from . import materials
 from .ct_object import mm_to_world, world_to_mm
 from .scene_queries import region_by_id
+from .view3d import Overlay
 
 
 def view_rays(region, rv3d, ct_obj, x, y, radius):
@@ -95,7 +96,6 @@ def mark_to_session(mark):
     return out
 
 
-_draw_handle = None
 # The running mark_points operators (Blender 3.4's Window has no modal_operators): the marks
 # are drawn while one runs, even with Show marks off.
 running = set()
@@ -129,14 +129,4 @@ def draw_marks():
     gpu.state.point_size_set(1.0)
 
 
-def add_draw_handler():
-    global _draw_handle
-    if not bpy.app.background:
-        _draw_handle = bpy.types.SpaceView3D.draw_handler_add(draw_marks, (), "WINDOW", "POST_VIEW")
-
-
-def remove_draw_handler():
-    global _draw_handle
-    if _draw_handle is not None:
-        bpy.types.SpaceView3D.draw_handler_remove(_draw_handle, "WINDOW")
-        _draw_handle = None
+OVERLAYS = (Overlay(draw_marks),)

@@ -11,12 +11,11 @@ from mathutils import Vector
 
 from .ct_object import world_to_mm
 from .scene_queries import find_ct, slicing_planes
+from .view3d import Overlay
 
 TEXT = (1.0, 0.95, 0.6, 1.0)
 ARROW = (0.1, 0.9, 1.0, 1.0)
 ARROW_PX = 12
-
-_handle = None
 
 
 def plane_ends(plane_obj, ct_obj):
@@ -74,14 +73,4 @@ def _draw():
         gpu.state.line_width_set(1.0)
 
 
-def add_draw_handler():
-    global _handle
-    if not bpy.app.background:
-        _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), "WINDOW", "POST_PIXEL")
-
-
-def remove_draw_handler():
-    global _handle
-    if _handle is not None:
-        bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
-        _handle = None
+OVERLAYS = (Overlay(_draw, "POST_PIXEL"),)

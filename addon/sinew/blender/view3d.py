@@ -1,5 +1,25 @@
-"""The 3D viewport under the mouse and the feedback of Sinew's modal operators (marking,
-picking, contour editing)."""
+"""The 3D viewport under the mouse, the feedback of Sinew's modal operators (marking,
+picking, contour editing) and the overlays Sinew draws in every 3D view."""
+
+import bpy
+
+
+class Overlay:
+    """A callback drawing in every 3D view (`kind` POST_VIEW: world coordinates, POST_PIXEL:
+    region pixels), added when the add-on registers and removed when it unregisters; none in
+    background mode."""
+
+    def __init__(self, draw, kind="POST_VIEW"):
+        self.draw, self.kind, self.handle = draw, kind, None
+
+    def add(self):
+        if not bpy.app.background and self.handle is None:
+            self.handle = bpy.types.SpaceView3D.draw_handler_add(self.draw, (), "WINDOW", self.kind)
+
+    def remove(self):
+        if self.handle is not None:
+            bpy.types.SpaceView3D.draw_handler_remove(self.handle, "WINDOW")
+            self.handle = None
 
 
 def viewport_under_mouse(context, event):
