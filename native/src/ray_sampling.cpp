@@ -27,11 +27,9 @@ Frame camera_frame(const Camera& c) {
   return {f, r, r.cross(f)};
 }
 
-// The voxel that carries a sample's colour: of the 8 trilinear corners the one with the largest
-// trilinear weight times opacity. In homogeneous tissue the nearest; on a surface (a sample
-// interpolated between muscle and bone, opaque only through the bone) the opaque side's voxel,
-// not the nearest one on the transparent side.
-std::array<std::int64_t, 3> carrier_voxel(const Volume& v, const TransferFunction& tf, const Eigen::Vector3d& p) {
+// The 8 trilinear corners of index point p (clamped into the volume) and their weights.
+template <typename F>
+void for_each_corner(const Volume& v, const Eigen::Vector3d& p, F&& fn) {
   std::int64_t i0[3];
   double f[3];
   for (int a = 0; a < 3; ++a) {
@@ -39,8 +37,6 @@ std::array<std::int64_t, 3> carrier_voxel(const Volume& v, const TransferFunctio
     i0[a] = std::min<std::int64_t>(static_cast<std::int64_t>(x), std::max<std::int64_t>(v.dims[a] - 2, 0));
     f[a] = v.dims[a] > 1 ? x - double(i0[a]) : 0.0;
   }
-  std::array<std::int64_t, 3> best{};
-  double best_score = -1;
   for (int c = 0; c < 8; ++c) {
     double w = 1;
     std::array<std::int64_t, 3> idx;
@@ -49,11 +45,23 @@ std::array<std::int64_t, 3> carrier_voxel(const Volume& v, const TransferFunctio
       w *= hi ? f[a] : 1 - f[a];
       idx[a] = std::min(i0[a] + hi, v.dims[a] - 1);
     }
+    fn(idx, w);
+  }
+}
+
+// The voxel that carries a sample's colour: of the 8 trilinear corners the one with the largest
+// trilinear weight times opacity. In homogeneous tissue the nearest; on a surface (a sample
+// interpolated between muscle and bone, opaque only through the bone) the opaque side's voxel,
+// not the nearest one on the transparent side.
+std::array<std::int64_t, 3> carrier_voxel(const Volume& v, const TransferFunction& tf, const Eigen::Vector3d& p) {
+  std::array<std::int64_t, 3> best{};
+  double best_score = -1;
+  for_each_corner(v, p, [&](const std::array<std::int64_t, 3>& idx, double w) {
     const float value = v.at(idx[0], idx[1], idx[2]);
     // Ties (a transparent neighbourhood, equal weights) go to the nearest corner.
     const double score = w * ((std::isfinite(value) ? tf.evaluate(value)[3] : 0.0f) + 1e-6);
     if (score > best_score) best_score = score, best = idx;
-  }
+  });
   return best;
 }
 
@@ -102,24 +110,10 @@ Ray index_ray_to_world(const Volume& v, const Ray& r) {
 }
 
 float trilinear(const Volume& v, const Eigen::Vector3d& p) {
-  std::int64_t i0[3];
-  double f[3];
-  for (int a = 0; a < 3; ++a) {
-    const double x = std::clamp(p[a], 0.0, double(v.dims[a] - 1));
-    i0[a] = std::min<std::int64_t>(static_cast<std::int64_t>(x), std::max<std::int64_t>(v.dims[a] - 2, 0));
-    f[a] = v.dims[a] > 1 ? x - double(i0[a]) : 0.0;
-  }
   double acc = 0;
-  for (int c = 0; c < 8; ++c) {
-    double w = 1;
-    std::int64_t idx[3];
-    for (int a = 0; a < 3; ++a) {
-      const bool hi = (c >> a) & 1;
-      w *= hi ? f[a] : 1 - f[a];
-      idx[a] = std::min(i0[a] + hi, v.dims[a] - 1);
-    }
+  for_each_corner(v, p, [&](const std::array<std::int64_t, 3>& idx, double w) {
     if (w != 0) acc += w * v.at(idx[0], idx[1], idx[2]);
-  }
+  });
   return static_cast<float>(acc);
 }
 
