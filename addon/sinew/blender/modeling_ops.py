@@ -9,7 +9,7 @@ from mathutils import Matrix, Vector
 
 from .. import io, modeling, region_context
 from ..errors import REPORTED, CollisionError, SinewError
-from . import collisions, contour_overlay, contours, label_object, muscle_object, slicing_plane
+from . import collisions, contour_overlay, contours, label_object, muscle_object, plane_overlay, slicing_plane
 from .caches import new_cache_path
 from .reporting import reported
 from .scene_queries import region_ids, require_ct, require_plane, slicing_planes
@@ -107,12 +107,15 @@ class SINEW_OT_align_view_to_plane(bpy.types.Operator):
 
     @reported("cannot align the view")
     def execute(self, context):
-        plane_obj, _ = require_plane(context)
+        plane_obj, ct = require_plane(context)
         rv3d = context.region_data
         if rv3d is None or context.space_data is None or context.space_data.type != "VIEW_3D":
             raise SinewError("run it over a 3D view")
         m = plane_obj.matrix_world
         u, v, n = (m.col[i].xyz.normalized() for i in range(3))
+        proximal, distal = plane_overlay.plane_ends(plane_obj, ct)
+        if (proximal - distal).dot(u) < 0:  # the plane's x runs distal: turn the view, not the plane
+            u, v = -u, -v
         # The view's right, up and back: -v, u (proximal up) and the plane's normal.
         rv3d.view_rotation = Matrix((-v, u, n)).transposed().to_quaternion()
         corners = [m @ vert.co for vert in plane_obj.data.vertices]

@@ -1,6 +1,6 @@
-"""What every visible slicing plane shows in the 3D view: which end is proximal (the origin
-of a limb's muscle, up the CT's z) and which distal (the insertion, where the rear tendon
-goes), and each contour's direction (an arrowhead at its end, the tendon end)."""
+"""What the slicing planes show in the 3D view: which end of the active one is proximal (the
+origin of a limb's muscle, up the CT's z) and which distal (the insertion, where the rear
+tendon goes), and every visible contour's direction (an arrowhead at its end, the tendon end)."""
 
 import blf
 import bpy
@@ -40,10 +40,12 @@ def _draw():
     font = 0
     blf.size(font, 13)
     blf.color(font, *TEXT)
+    active = context.view_layer.objects.active
     for obj in slicing_planes(context.scene):
         if not obj.visible_get() or len(obj.data.vertices) < 4:
             continue
-        for where, label in zip(plane_ends(obj, ct), ("proximal · origin", "distal · insertion (tendon)")):
+        ends = plane_ends(obj, ct) if obj == active else ()  # one plane's labels: planes overlap
+        for where, label in zip(ends, ("proximal · origin", "distal · insertion (tendon)")):
             xy = view3d_utils.location_3d_to_region_2d(region, rv3d, where)
             if xy is not None:
                 w, h = blf.dimensions(font, label)
