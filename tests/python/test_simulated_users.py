@@ -14,10 +14,12 @@ import simulated_users as S  # noqa: E402
 USERS = 6
 # After the correction round, mean over the users (20-user means in docs/benchmarks.md).
 FLOORS = {
-    "limb_phantom": {"air": 0.95, "skin": 0.7, "fat": 0.9, "muscle": 0.85, "bone": 0.45},
+    "limb_phantom": {"air": 0.95, "skin": 0.7, "fat": 0.82, "muscle": 0.8, "bone": 0.6},
     "example_ct_sm": {"skeletal_muscle": 0.5, "subcutaneous_fat": 0.4, "bone": 0.45, "liver": 0.25},
 }
-# Floors at about the 0.1 % quantile of a 6-user mean, bootstrapped from the 20-user runs.
+# Floors at about the 0.1 % quantile of a 6-user mean, bootstrapped from the 20-user runs (the
+# limb phantom's from 40 users after the Cauchy class models: a few users there score 0.66 on fat
+# and muscle, so 6-user means reach 0.83 / 0.82 about once in a thousand).
 # Regions where the default beats the paper's method in almost every draw of 5 users.
 BEATS_PAPER = {"limb_phantom": ["air", "skin", "fat", "muscle", "bone"],
                "example_ct_sm": ["skeletal_muscle", "subcutaneous_fat", "liver"]}
