@@ -11,6 +11,7 @@ from .errors import SessionError, SpecError
 from .exports import KINDS as EXPORT_KINDS
 from .fields import boolean, integer, mapping, number, points, sequence, string, vec3
 from .io import WORLD_SCALE
+from .modeling import ON_COLLISION
 from .transfer import resolve_spec
 
 SCHEMA_VERSION = 1
@@ -278,7 +279,7 @@ def _check_muscle(entry, field):
         if not isinstance(r, str):
             integer(r, f"{field}.allowed_regions[{k}]", 0, 255)
     if "on_collision" in entry:
-        string(entry["on_collision"], f"{field}.on_collision", ("error", "shrink", "report"))
+        string(entry["on_collision"], f"{field}.on_collision", ON_COLLISION)
     if "translate" in entry:
         vec3(entry["translate"], f"{field}.translate")
 
