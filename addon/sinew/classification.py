@@ -214,14 +214,16 @@ def write_labels(path, labels_volume, regions, source="", units=io.DEFAULT_UNITS
     write_vdb(path, [(io.LABEL_GRID, labels_volume, 0.0, "label")], meta, io.world_scale(units))
 
 
-def classify_session(session, volume, transfer_function, out_dir=None, resolve_tf=None, folder=None):
+def classify_session(session, volume, transfer_function, out_dir=None, resolve_tf=None, folder=None,
+                     confidence_path=None):
     """The session runner's classification stage.
 
     Returns (label Volume in the CT's index space and transform, report dict). With
     `out_dir`, also writes `labels.vdb` and `confidence.vdb` there (the report is the caller's
     to merge into report.json); `folder` is where they will stand (default out_dir), which their
     source paths are relative to. With output.export "label_map", also the label maps for medical
-    tools (exports.write_label_maps; their paths in the report's `label_maps`).
+    tools (exports.write_label_maps; their paths in the report's `label_maps`). `confidence_path`
+    without out_dir: the confidence VDB goes there only (the add-on's overlay).
     """
     labels, confidence, report = classify(volume, transfer_function, session.get("regions", []),
                                           session.get("marks", []), session.get("classification"), resolve_tf,
@@ -238,6 +240,8 @@ def classify_session(session, volume, transfer_function, out_dir=None, resolve_t
         report["confidence_path"] = os.path.join(out_dir, "confidence.vdb")
         write_confidence(report["confidence_path"], confidence, volume, io.source_name(volume.source, folder or out_dir),
                          session.get("output", {}).get("units", io.DEFAULT_UNITS))
+    elif confidence_path is not None:
+        write_confidence(confidence_path, confidence, volume, io.source_name(volume.source, os.path.dirname(confidence_path)))
     return vol, report
 
 

@@ -39,6 +39,30 @@ def test_marks_classify_and_show_labels(scene_with_ct):
     assert {g.name for g in labels.data.grids} >= {f"region_{i}" for i in ids.values()}
 
 
+def test_the_unsure_overlay_glows_where_the_classification_is_unsure(scene_with_ct):
+    """Show where unsure: after Classify a faint overlay volume reads the winning class
+    probability; it is surer inside the bone cylinder than on the boundaries between rings,
+    hidden until asked for, and the glow's strength falls to 0 at UNSURE_BELOW."""
+    from sinew.blender import label_object
+
+    scene, ct, cam = scene_with_ct
+    mark_phantom(scene, ct, cam)
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    unsure = label_object.find_confidence(scene, ct)
+    assert unsure is not None and unsure.hide_get() and unsure.hide_render
+    grid = sinew.read_vdb(bpy.path.abspath(unsure.data.filepath), "confidence")
+    c = grid.values  # (z, y, x), phantom axis at x = 20, y = 15 voxels
+    z, y, x = np.mgrid[0:c.shape[0], 0:c.shape[1], 0:c.shape[2]]
+    r = np.hypot(x - 20, y - 15)
+    core, boundary = c[r < 2.5].mean(), c[(np.abs(r - 4) < 0.8) | (np.abs(r - 10) < 0.8)].mean()
+    assert 0.0 < c.min() and c.max() <= 1.0 and core > boundary, (core, boundary)
+    scene.sinew.show_confidence = True
+    assert not unsure.hide_get() and not unsure.hide_render
+    nodes = unsure.active_material.node_tree.nodes
+    ramp = next(n for n in nodes if n.bl_idname == "ShaderNodeMapRange")
+    assert ramp.inputs["From Min"].default_value == pytest.approx(label_object.UNSURE_BELOW)
+
+
 def test_classify_without_marks_or_with_one_region_is_reported(scene_with_ct):
     scene, ct, cam = scene_with_ct
     with pytest.raises(RuntimeError, match="no marks"):

@@ -199,7 +199,7 @@ def test_saving_keeps_the_label_and_muscle_caches_beside_the_blend(classified, t
     assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
     assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
     caches = {o.name: bpy.path.abspath(o.data.filepath) for o in scene.objects if o.type == "VOLUME"}
-    assert len(caches) == 3  # CT, labels, muscle
+    assert len(caches) == 4  # CT, labels, confidence, muscle
     blend = str(tmp_path / "model.blend")
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     for name, old in caches.items():

@@ -44,7 +44,7 @@ def load_grids(data, path):
 
 @persistent
 def copy_caches_beside_blend(*_args):
-    """After a save, the VDB caches of Sinew's volumes (CT, labels, muscles) that live
+    """After a save, the VDB caches of Sinew's volumes (CT, labels, confidence, muscles) that live
     elsewhere are copied next to the .blend."""
     if not bpy.data.filepath:
         return

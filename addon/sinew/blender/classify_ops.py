@@ -9,7 +9,7 @@ import bpy
 from .. import classification, io
 from ..errors import SinewError
 from ..transfer import transfer_function
-from . import label_object
+from . import caches, label_object
 from .reporting import reported
 from .scene_queries import require_ct
 from .session_io import scene_to_session
@@ -35,11 +35,13 @@ class SINEW_OT_classify(bpy.types.Operator):
         try:
             volume = io.cached_volume(ct.sinew_ct.source)
             wm.progress_update(1)
+            confidence = os.path.join(caches.cache_dir(), f"{ct.name}_confidence.vdb")
             labels, report = classification.classify_session(
                 session, volume, transfer_function(session["transfer_function"]),
-                resolve_tf=transfer_function)
+                resolve_tf=transfer_function, confidence_path=confidence)
             names = json.dumps([{"id": r.region_id, "name": r.name} for r in scene.sinew.regions])
             label_object.show_labels(context, ct, labels, names)
+            label_object.show_confidence(context, ct, confidence)
             wm.progress_update(2)
         finally:
             wm.progress_end()

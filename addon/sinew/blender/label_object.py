@@ -124,3 +124,74 @@ def show_labels(context, ct_obj, label_volume, region_names):
     caches.load_grids(obj.data, path)
     build_label_material(obj.active_material, regions, obj["sinew_voxel_size"])
     return obj
+
+
+UNSURE_BELOW = 0.9  # confidence (the winning class probability) under which a voxel glows
+UNSURE_COLOUR = (1.0, 0.85, 0.1, 1.0)
+UNSURE_OPACITY = 0.02  # per voxel at the least confidence: faint, the CT and labels show through
+
+
+def find_confidence(scene, ct_obj):
+    return next((o for o in scene.objects if o.get("sinew_confidence") == ct_obj.name), None)
+
+
+def show_confidence(context, ct_obj, path):
+    """The classification's confidence (`path`, classification.write_confidence) beside the CT
+    as a faint yellow glow where it is unsure: none at UNSURE_BELOW and above, brightest at 0.5
+    and below. Shown while the scene's show_confidence is on (replacing an earlier result)."""
+    scene = context.scene
+    obj = find_confidence(scene, ct_obj)
+    if obj is None:
+        name = f"{ct_obj.name} unsure"
+        data = bpy.data.volumes.new(name)
+        data.render.space = "WORLD"
+        obj = bpy.data.objects.new(name, data)
+        obj["sinew_confidence"] = ct_obj.name
+        obj.matrix_world = mm_to_world(ct_obj)
+        data.materials.append(_confidence_material(f"{name} glow", min(ct_obj.sinew_ct.spacing) * MM_TO_M))
+        scene.collection.objects.link(obj)
+    caches.load_grids(obj.data, path)
+    apply_confidence_display(scene)
+    return obj
+
+
+def apply_confidence_display(scene):
+    for obj in scene.objects:
+        if obj.get("sinew_confidence"):
+            obj.hide_set(not scene.sinew.show_confidence)
+            obj.hide_render = not scene.sinew.show_confidence
+
+
+def _confidence_material(name, voxel_size):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_name = "confidence"
+    unsure = nodes.new("ShaderNodeMapRange")  # UNSURE_BELOW -> 0, 0.5 -> 1, clamped
+    unsure.inputs["From Min"].default_value = UNSURE_BELOW
+    unsure.inputs["From Max"].default_value = 0.5
+    strength = nodes.new("ShaderNodeMath")
+    strength.operation = "MULTIPLY"
+    strength.inputs[1].default_value = materials.density(UNSURE_OPACITY, voxel_size)
+    # Cycles reads 0 outside the grid's active voxels (and its pruned tiles of air at 1.0):
+    # no confidence there, so no glow.
+    known = nodes.new("ShaderNodeMath")
+    known.operation = "GREATER_THAN"
+    known.inputs[1].default_value = 0.01
+    glow = nodes.new("ShaderNodeMath")
+    glow.operation = "MULTIPLY"
+    emission = nodes.new("ShaderNodeEmission")
+    emission.inputs["Color"].default_value = UNSURE_COLOUR
+    out = nodes.new("ShaderNodeOutputMaterial")
+    links.new(attr.outputs["Fac"], unsure.inputs["Value"])
+    links.new(attr.outputs["Fac"], known.inputs[0])
+    links.new(unsure.outputs["Result"], strength.inputs[0])
+    links.new(strength.outputs[0], glow.inputs[0])
+    links.new(known.outputs[0], glow.inputs[1])
+    links.new(glow.outputs[0], emission.inputs["Strength"])
+    links.new(emission.outputs[0], out.inputs["Volume"])
+    for k, n in enumerate((attr, unsure, strength, known, glow, emission, out)):
+        n.location = (-600 + 220 * k, 0)
+    return mat

@@ -94,6 +94,7 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         layout.label(text=f"{len(s.marks)} marks")
         layout.operator("sinew.classify", icon="PLAY")
         layout.prop(s, "display", expand=True)
+        layout.prop(s, "show_confidence")
         if s.last_report:
             report = json.loads(s.last_report)
             ct = find_ct(context)

@@ -169,6 +169,10 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
         ("CT", "CT", "The CT only"), ("LABELS", "Labels", "The label volume only"),
         ("BOTH", "Both", "CT and labels")], update=lambda self, ctx: regions.apply_display(ctx.scene))
     last_report: bpy.props.StringProperty()
+    show_confidence: bpy.props.BoolProperty(
+        name="Show where unsure", default=False, update=lambda self, ctx: label_object.apply_confidence_display(ctx.scene),
+        description="A faint yellow glow where the classification is unsure (the winning class probability under "
+                    "0.9): the next mark helps most there")
     show_slicing_planes: bpy.props.BoolProperty(
         name="Show slicing planes", default=True, update=lambda self, ctx: slicing_plane.show_planes(ctx.scene),
         description="Slicing planes in the viewport (they are never rendered): hide them to see the muscles")

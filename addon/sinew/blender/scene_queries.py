@@ -24,7 +24,8 @@ def require_ct(context):
 
 
 def is_sinew_volume(obj):
-    return obj.type == "VOLUME" and bool(obj.sinew_ct.is_ct or obj.get("sinew_labels") or obj.get("sinew_muscles"))
+    return obj.type == "VOLUME" and bool(obj.sinew_ct.is_ct or obj.get("sinew_labels") or obj.get("sinew_confidence")
+                                        or obj.get("sinew_muscles"))
 
 
 def slicing_planes(scene):
