@@ -100,6 +100,19 @@ def label_volume(scene, ct_obj):
         raise SinewError(f"cannot read the label volume ({e}): classify {ct_obj.name} again") from None
 
 
+def _volume_beside(scene, ct_obj, name, tag, material):
+    """A new Volume object for a grid in the CT's millimetres, placed with the CT (its custom
+    property `tag` names the CT), with `material`, in the scene."""
+    data = bpy.data.volumes.new(name)
+    data.render.space = "WORLD"
+    obj = bpy.data.objects.new(name, data)
+    obj[tag] = ct_obj.name
+    obj.matrix_world = mm_to_world(ct_obj)
+    data.materials.append(material)
+    scene.collection.objects.link(obj)
+    return obj
+
+
 def show_labels(context, ct_obj, label_volume, region_names):
     """Writes the label volume's region grids to the cache and shows them beside the CT
     (replacing an earlier result)."""
@@ -110,17 +123,10 @@ def show_labels(context, ct_obj, label_volume, region_names):
                               {"generator": "sinew", "regions": region_names})
     obj = find_labels(scene, ct_obj)
     if obj is None:
-        name = f"{ct_obj.name} labels"
-        data = bpy.data.volumes.new(name)
-        data.render.space = "WORLD"
-        obj = bpy.data.objects.new(name, data)
-        obj["sinew_labels"] = ct_obj.name
-        obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * MM_TO_M
-        obj.matrix_world = mm_to_world(ct_obj)
-        mat = bpy.data.materials.new(f"{name} colours")
+        mat = bpy.data.materials.new(f"{ct_obj.name} labels colours")
         mat.use_nodes = True
-        data.materials.append(mat)
-        scene.collection.objects.link(obj)
+        obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} labels", "sinew_labels", mat)
+        obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * MM_TO_M
     caches.load_grids(obj.data, path)
     build_label_material(obj.active_material, regions, obj["sinew_voxel_size"])
     return obj
@@ -142,14 +148,8 @@ def show_confidence(context, ct_obj, path):
     scene = context.scene
     obj = find_confidence(scene, ct_obj)
     if obj is None:
-        name = f"{ct_obj.name} unsure"
-        data = bpy.data.volumes.new(name)
-        data.render.space = "WORLD"
-        obj = bpy.data.objects.new(name, data)
-        obj["sinew_confidence"] = ct_obj.name
-        obj.matrix_world = mm_to_world(ct_obj)
-        data.materials.append(_confidence_material(f"{name} glow", min(ct_obj.sinew_ct.spacing) * MM_TO_M))
-        scene.collection.objects.link(obj)
+        mat = _confidence_material(f"{ct_obj.name} unsure glow", min(ct_obj.sinew_ct.spacing) * MM_TO_M)
+        obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} unsure", "sinew_confidence", mat)
     caches.load_grids(obj.data, path)
     apply_confidence_display(scene)
     return obj
