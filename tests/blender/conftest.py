@@ -113,3 +113,22 @@ def mark_phantom(scene, ct, cam):
     materials.set_transfer_function(ct.active_material, AIR_TF)
     for dx in (17.0, -17.0):
         mark("air", dx)
+
+
+def labeled_muscle_session(ct_path, side_a_x, side_b_x, output=None):
+    """A session on the phantom (see conftest: axis at (120, 215) mm, bone r < 4, muscle 4..10,
+    fat 10..13) that classifies it from two marks and models one muscle whose sides run along z
+    at x = side_a_x and side_b_x mm; `output` the session's (default: a small render in out/)."""
+    bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
+    muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
+                                                   [0.43, 1, 0, 0, 0.5], [0.44, 1, 0, 0, 0]]}
+    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]  # noqa: E731
+    return {
+        "sinew_session": 1, "volume": {"path": ct_path}, "transfer_function": "ct_muscle",
+        "regions": [{"id": 1, "name": "muscle"}, {"id": 2, "name": "bone"}],
+        "marks": [{"region": 2, "ray": {"origin": [120, 150, 330], "direction": [0, 1, 0]}, "transfer_function": bone_tf},
+                  {"region": 1, "ray": {"origin": [127, 150, 330], "direction": [0, 1, 0]}, "transfer_function": muscle_tf}],
+        "classification": {"fill_unseeded": True},
+        "muscles": [{"name": "m", "plane": {"origin": [127, 215, 330], "u": [0, 0, 1], "v": [1, 0, 0]},
+                     "strokes": [side(side_a_x), side(side_b_x)], "fiber_count": 30, "stations": 24}],
+        "output": output or {"dir": "out", "render": {"size": [40, 60], "samples": 2}}}

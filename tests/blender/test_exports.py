@@ -12,6 +12,7 @@ import pytest
 from mathutils import Vector
 
 import sinew
+from conftest import labeled_muscle_session
 from sinew.session import run_session
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python"))
@@ -19,20 +20,10 @@ from vdb_boxes import grid_box  # noqa: E402
 
 
 def _session(ct_path, units="mm"):
-    bone_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 0], [0.6, 1, 1, 1, 0.8], [1, 1, 1, 1, 0.8]]}
-    muscle_tf = {"window": [-1024, 1500], "stops": [[0, 0, 0, 0, 0], [0.41, 1, 0, 0, 0], [0.42, 1, 0, 0, 0.5],
-                                                   [0.43, 1, 0, 0, 0.5], [0.44, 1, 0, 0, 0]]}
-    side = lambda x: [[x, 215.0, z] for z in range(306, 356, 5)]  # noqa: E731
-    return {
-        "sinew_session": 1, "volume": {"path": ct_path}, "transfer_function": "ct_muscle",
-        "regions": [{"id": 1, "name": "muscle", "color": [0.8, 0.2, 0.1]}, {"id": 2, "name": "bone"}],
-        "marks": [{"region": 2, "ray": {"origin": [120, 150, 330], "direction": [0, 1, 0]}, "transfer_function": bone_tf},
-                  {"region": 1, "ray": {"origin": [127, 150, 330], "direction": [0, 1, 0]}, "transfer_function": muscle_tf}],
-        "classification": {"fill_unseeded": True},
-        "muscles": [{"name": "m", "plane": {"origin": [127, 215, 330], "u": [0, 0, 1], "v": [1, 0, 0]},
-                     "strokes": [side(124.5), side(129.5)], "fiber_count": 30, "stations": 24}],
-        "output": {"dir": "out", "units": units, "export": ["meshes", "fibers", "label_map"]},
-    }
+    s = labeled_muscle_session(ct_path, 124.5, 129.5,
+                               {"dir": "out", "units": units, "export": ["meshes", "fibers", "label_map"]})
+    s["regions"][0]["color"] = [0.8, 0.2, 0.1]
+    return s
 
 
 def _box(objects):

@@ -123,8 +123,7 @@ def show_labels(context, ct_obj, label_volume, region_names):
                               {"generator": "sinew", "regions": region_names})
     obj = find_labels(scene, ct_obj)
     if obj is None:
-        mat = bpy.data.materials.new(f"{ct_obj.name} labels colours")
-        mat.use_nodes = True
+        mat, _, _ = materials.node_material(f"{ct_obj.name} labels colours")  # build_label_material fills it
         obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} labels", "sinew_labels", mat)
         obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * MM_TO_M
     caches.load_grids(obj.data, path)
@@ -163,10 +162,7 @@ def apply_confidence_display(scene):
 
 
 def _confidence_material(name, voxel_size):
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    nodes.clear()
+    mat, nodes, links = materials.node_material(name)
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_name = "confidence"
     unsure = nodes.new("ShaderNodeMapRange")  # UNSURE_BELOW -> 0, 0.5 -> 1, clamped

@@ -26,14 +26,19 @@ def _node(nodes, kind, name, location):
     return n
 
 
+def node_material(name):
+    """A new material with an empty node tree: (material, its nodes, its links)."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    mat.node_tree.nodes.clear()
+    return mat, mat.node_tree.nodes, mat.node_tree.links
+
+
 def create_ct_material(name, grid, tf_spec, voxel_size, value_offset):
     """A volume material reading `grid` (values stored minus `value_offset`). voxel_size is
     one voxel's length in Blender units: it turns the ramp's per-voxel opacity into a
     density per unit length."""
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    nodes.clear()
+    mat, nodes, links = node_material(name)
     attr = _node(nodes, "ShaderNodeAttribute", ATTRIBUTE, (-900, 0))
     attr.attribute_type = "GEOMETRY"
     attr.attribute_name = grid

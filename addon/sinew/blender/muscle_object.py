@@ -81,10 +81,7 @@ def _drive_light_direction(socket, light):
 
 
 def _material(name, voxel_size, light):
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    nodes.clear()
+    mat, nodes, links = materials.node_material(name)
 
     def node(kind, x, y, **props):
         n = nodes.new(kind)
@@ -196,15 +193,12 @@ def _principled(name, colour):
     depends on what Blender last made)."""
     mat = bpy.data.materials.get(name)
     if mat is None:
-        mat = bpy.data.materials.new(name)
-        mat.use_nodes = True
-        nodes = mat.node_tree.nodes
-        nodes.clear()
+        mat, nodes, links = materials.node_material(name)
         bsdf = nodes.new("ShaderNodeBsdfPrincipled")
         bsdf.inputs["Base Color"].default_value = colour
         out = nodes.new("ShaderNodeOutputMaterial")
         out.location = (300, 0)
-        mat.node_tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+        links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
         mat.diffuse_color = colour
     return mat
 

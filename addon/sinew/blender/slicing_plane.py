@@ -128,10 +128,7 @@ def try_show_slice(context, plane_obj, ct_obj=None):
 
 
 def _slice_material(name):
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    nodes.clear()
+    mat, nodes, links = materials.node_material(name)
     tex = nodes.new("ShaderNodeTexImage")
     tex.name = "slice"
     tex.interpolation = "Closest"  # voxels, not a blur of them
