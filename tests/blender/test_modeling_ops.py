@@ -189,6 +189,19 @@ def test_a_refused_build_shows_where_and_shrink_to_fit_or_build_anyway_builds_it
     assert bpy.ops.sinew.toggle_allowed_region(region="bone") == {"FINISHED"}
     assert bpy.ops.sinew.toggle_allowed_region(region="muscle") == {"CANCELLED"}  # one stays
 
+    # A refused edit, then another edit: the fixes start from the contours as they are now,
+    # not from the refused ones.
+    a = s.contour_a.data.splines[0].points
+    accepted = control_points(s.contour_a)
+    a[2].co = (a[2].co[0], 1.0, 0.0, 1.0)  # into the bone
+    with pytest.raises(RuntimeError, match="refused"):
+        bpy.ops.sinew.build_muscle()
+    assert control_points(s.contour_a) == pytest.approx(accepted)  # put back
+    a[4].co = (a[4].co[0], a[4].co[1] + 0.5, 0.0, 1.0)  # the user's next edit, in the muscle
+    edited = control_points(s.contour_a)
+    assert bpy.ops.sinew.build_muscle(on_collision="REPORT") == {"FINISHED"}
+    assert control_points(s.contour_a) == pytest.approx(edited)  # not the refused point at t = 1
+
 
 def test_saving_keeps_the_label_and_muscle_caches_beside_the_blend(classified, tmp_path):
     """Nothing is lost on save: the label and muscle VDBs written while the file was unsaved

@@ -10,6 +10,7 @@ import gpu
 from gpu_extras.batch import batch_for_shader
 from mathutils import Vector
 
+from . import contours
 from .ct_object import mm_to_world
 from .scene_queries import region_by_id, region_ids, require_plane, slicing_planes
 from .session_io import SESSION_KEYS
@@ -19,14 +20,25 @@ COLLISIONS = "sinew_collisions"  # on a plane object: the last refused build's h
 COLOUR = (1.0, 0.1, 0.6, 1.0)    # magenta: no region colour, and plain on CT grey and label colours
 
 
+def _contour_points(plane_obj):
+    return [[list(p) for p in contours.control_points(c)] for c in contours.require_contours(plane_obj)]
+
+
 def remember(plane_obj, ct_obj, check, refused):
     """Keeps a refused build on the plane: its colliding points (the native PenetrationResult,
-    CT mm) for the highlight and the panel, and the contours' control points as refused
-    (`refused`, per contour), which Shrink to fit and Build anyway start from."""
+    CT mm) for the highlight and the panel, the contours' control points as refused
+    (`refused`, per contour), which Shrink to fit and Build anyway start from, and as they stand
+    after the refusal (put back, or left as drawn), to tell a later edit."""
     to_world = mm_to_world(ct_obj)
     points = [tuple(to_world @ Vector(p)) for p in check.hit_points]
     plane_obj[COLLISIONS] = json.dumps({"points": points, "labels": list(check.hit_labels),
-                                        "stations": len(check.colliding_stations), "contours": refused})
+                                        "stations": len(check.colliding_stations), "contours": refused,
+                                        "after": _contour_points(plane_obj)})
+
+
+def unedited_since(plane_obj, found):
+    """Whether the plane's contours are as the refusal left them (no edit since)."""
+    return json.loads(json.dumps(_contour_points(plane_obj))) == found["after"]
 
 
 def forget(plane_obj):

@@ -377,7 +377,8 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         # which must still hold the previous muscle.
         vdb = new_cache_path(f"{bpy.path.clean_name(plane_obj.name)}_muscle")
         found = collisions.collisions(plane_obj)
-        if found and self.on_collision != "ERROR":  # the fixes start from the contours as refused
+        # The fixes start from the contours as refused, unless the user has edited them since.
+        if found and self.on_collision != "ERROR" and collisions.unedited_since(plane_obj, found):
             for c, points in zip(contours.require_contours(plane_obj), found["contours"]):
                 contours.set_nurbs(c.data, points)
         try:
@@ -386,11 +387,13 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
             result = modeling.model_muscle(entry, ct_volume, labels, region_ids(context.scene), vdb,
                                            {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
         except REPORTED as e:
+            back = "; the contours are back where they were last accepted" if contours.restore_accepted(plane_obj) else ""
             fixes = ""
             if isinstance(e, CollisionError):
                 collisions.remember(plane_obj, ct, e.check, refused)
                 fixes = "; shown in magenta. Sinew > Model: Shrink to fit, allow more regions, or Build anyway"
-            back = "; the contours are back where they were last accepted" if contours.restore_accepted(plane_obj) else ""
+            else:
+                collisions.forget(plane_obj)  # an earlier collision's record no longer says why
             raise SinewError(f"refused: {e}{back}{fixes}") from None
         return result, vdb
 
