@@ -153,8 +153,7 @@ def collision_message(pen, region_names):
         return "outside the volume" if i < 0 else region_names.get(i, "unclassified" if i == 0 else f"region {i}")
 
     hit = sorted({name(i) for i in pen.hit_labels})
-    first = pen.message.rsplit(" (region ", 1)[0]  # the native message names the first id only
-    return f"{first}: it runs into {', '.join(hit)}"
+    return f"{pen.message}: it runs into {', '.join(hit)}"
 
 
 def check_edit(entry, contour, control_point, ct, labels, regions):
@@ -192,10 +191,11 @@ def _model_entry(entry, index, ct, labels, regions):
             drawn = float(np.mean(shape.half_width))
             spec, pen, shape = fit.spec, fit.check, _native.build_shape(fit.spec)
             item["shrunk_to_fit"] = {"rounds": fit.rounds, "drawn_mean_half_width_mm": drawn}
+        message = collision_message(pen, {i: n for n, i in regions.items()}) if not pen.ok else ""
         item["penetration"] = {"ok": pen.ok, "colliding_stations": list(pen.colliding_stations),
-                               "hit_labels": list(pen.hit_labels), "message": pen.message}
+                               "hit_labels": list(pen.hit_labels), "message": message}
         if not pen.ok and on_collision != "report":
-            raise CollisionError(collision_message(pen, {i: n for n, i in regions.items()}), spec, pen)
+            raise CollisionError(message, spec, pen)
     fibers = _native.build_fibers(spec, shape)
     item.update({
         "fiber_count": fibers.fiber_count,

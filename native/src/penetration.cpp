@@ -101,7 +101,7 @@ void finish(const MuscleSpec& spec, PenetrationResult& r) {
   std::ostringstream s;
   s << "muscle '" << spec.name << "' leaves its allowed regions at " << r.colliding_stations.size()
     << " station(s); first at station " << r.colliding_stations.front() << " near "
-    << fmt(r.hit_points.front()) << " (region " << r.hit_labels.front() << ")";
+    << fmt(r.hit_points.front());
   r.message = s.str();
 }
 

@@ -24,7 +24,9 @@ struct PenetrationResult {
   // Per checked station, the largest half-width (mm) at which the swept path stays allowed,
   // found by shrinking it from the current one (the current half-width where nothing collides).
   std::vector<double> safe_half_width;
-  std::string message;                      // what collides where, for the user
+  // What collides where, for the user; the regions hit are hit_labels, which only the caller
+  // can name.
+  std::string message;
 };
 
 // Sweeps the contour vertex of each station about the medial axis (half a cross-section
