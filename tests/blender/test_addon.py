@@ -153,3 +153,14 @@ def test_import_other_formats(addon, rel, dims):
     assert tuple(obj.sinew_ct.dims) == dims
     obj.data.grids.load()
     assert obj.data.grids.is_loaded
+
+
+def test_the_region_table_numbers_fit_its_columns():
+    """The Classify panel's region table at the default sidebar width holds about 7 characters
+    a column: every voxel count and volume, from one voxel to a whole CT, stays within it."""
+    from sinew.blender import panels
+
+    for n in (0, 7, 9999, 12345, 99999, 329556, 999_499, 999_999, 1244784, 8150000, 99_960_000, 512 ** 3):
+        assert len(panels._count(n)) <= 5, panels._count(n)
+        for ml_per_voxel in (0.0005, 0.001, 0.125):  # 0.8 to 5 mm voxels
+            assert len(panels._volume(n * ml_per_voxel)) <= 7, panels._volume(n * ml_per_voxel)

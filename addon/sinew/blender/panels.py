@@ -103,11 +103,27 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
             for name, r in report.get("regions", {}).items():
                 row = box.row()
                 row.label(text=name)
-                row.label(text=f"{r['voxels']} vox")
-                row.label(text=f"{r['voxels'] * voxel_ml:.1f} mL")
+                row.label(text=_count(r["voxels"]))
+                row.label(text=_volume(r["voxels"] * voxel_ml))
         row = layout.row(align=True)
         row.operator("sinew.save_session", icon="EXPORT")
         row.operator("sinew.load_session", icon="IMPORT")
+
+
+def _digits(x):
+    """x >= 0 in three significant digits at most (rounded as printed)."""
+    return f"{x:.0f}" if x >= 99.95 else f"{x:.1f}" if x >= 9.995 else f"{x:.2f}"
+
+
+def _count(n):
+    """Voxels in at most 5 characters, so three columns fit the default sidebar."""
+    if n >= 999_500:
+        return f"{_digits(n / 1e6)}M"
+    return f"{_digits(n / 1e3)}k" if n >= 10_000 else str(n)
+
+
+def _volume(ml):
+    return f"{_digits(ml / 1000)} L" if ml >= 999.5 else f"{_digits(ml)} mL"
 
 
 class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
