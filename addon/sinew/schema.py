@@ -118,8 +118,9 @@ def _check(session):
         _check_mark(mark, f"marks[{i}]", ids)
     if session.get("marks") and len(ids) < 2:
         raise SpecError("regions", "marks need at least two regions")
+    names = {r["name"] for r in session.get("regions", []) if "name" in r}
     for i, entry in enumerate(sequence(session.get("muscles", []), "muscles")):
-        _check_muscle(entry, f"muscles[{i}]")
+        _check_muscle(entry, f"muscles[{i}]", names)
     _fields(session.get("muscle_volume", {}), "muscle_volume", MUSCLE_VOLUME_FIELDS)
     _check_output(session.get("output", {}))
     for kind in session.get("output", {}).get("export", []):
@@ -251,7 +252,7 @@ def _check_camera(cam, field, sized):
         string(cam["space"], f"{field}.space", ("world", "index"))
 
 
-def _check_muscle(entry, field):
+def _check_muscle(entry, field, region_names):
     mapping(entry, field, MUSCLE_KEYS)
     if "name" in entry:
         string(entry["name"], f"{field}.name")
@@ -278,6 +279,9 @@ def _check_muscle(entry, field):
     for k, r in enumerate(sequence(entry.get("allowed_regions", []), f"{field}.allowed_regions")):
         if not isinstance(r, str):
             integer(r, f"{field}.allowed_regions[{k}]", 0, 255)
+        elif r not in region_names:  # found here, not after a classification
+            raise SpecError(f"{field}.allowed_regions[{k}]",
+                            f"no region named '{r}' (regions: {', '.join(sorted(region_names)) or 'none'})")
     if "on_collision" in entry:
         string(entry["on_collision"], f"{field}.on_collision", ON_COLLISION)
     if "translate" in entry:
