@@ -15,6 +15,24 @@ add_custom_target(sinew_stage ALL
 # Building the module alone (--target _native) also gives an importable package.
 add_dependencies(_native sinew_stage)
 
+# The render templates (blend_templates/), built by Blender into the staged package's
+# templates/ folder; without Blender the add-on has none and says so when asked for one.
+find_program(SINEW_BLENDER blender)
+set(SINEW_TEMPLATES "")
+if(SINEW_BLENDER)
+  foreach(t atlas_plate turntable cutaway)
+    list(APPEND SINEW_TEMPLATES ${SINEW_ADDON_STAGE_DIR}/templates/${t}.blend)
+  endforeach()
+  add_custom_command(
+    OUTPUT ${SINEW_TEMPLATES}
+    COMMAND ${SINEW_BLENDER} -b --factory-startup -noaudio
+            -P ${PROJECT_SOURCE_DIR}/blend_templates/build_templates.py -- ${SINEW_ADDON_STAGE_DIR}/templates
+    DEPENDS ${PROJECT_SOURCE_DIR}/blend_templates/build_templates.py
+    COMMENT "Building the render templates (blend_templates/build_templates.py)"
+    VERBATIM)
+  add_custom_target(blend_templates ALL DEPENDS ${SINEW_TEMPLATES})
+endif()
+
 # The installable add-on: Blender Preferences > Add-ons > Install... takes this zip. It is
 # packed from the staged package (Python files and module).
 set(SINEW_ADDON_ZIP ${PROJECT_BINARY_DIR}/sinew-addon.zip)
@@ -22,7 +40,7 @@ add_custom_command(
   OUTPUT ${SINEW_ADDON_ZIP}
   COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/make_zip.py
           ${SINEW_ADDON_STAGE_DIR} ${SINEW_ADDON_ZIP}
-  DEPENDS _native ${SINEW_ADDON_STAMP} ${CMAKE_CURRENT_SOURCE_DIR}/make_zip.py
+  DEPENDS _native ${SINEW_ADDON_STAMP} ${SINEW_TEMPLATES} ${CMAKE_CURRENT_SOURCE_DIR}/make_zip.py
   COMMENT "Packing the Blender add-on zip"
   VERBATIM)
 add_custom_target(addon_zip ALL DEPENDS ${SINEW_ADDON_ZIP})
@@ -33,5 +51,5 @@ add_dependencies(addon_zip sinew_stage)
 install(FILES ${SINEW_ADDON_ZIP} DESTINATION ${SINEW_INSTALL_DIR} COMPONENT addon)
 install(DIRECTORY ${SINEW_ADDON_STAGE_DIR}/ DESTINATION ${SINEW_INSTALL_DIR}/addon/sinew
   COMPONENT addon
-  FILES_MATCHING PATTERN "*.py" PATTERN "*.json"
+  FILES_MATCHING PATTERN "*.py" PATTERN "*.json" PATTERN "*.blend"
   PATTERN "__pycache__" EXCLUDE)

@@ -1,4 +1,5 @@
-"""Packs the staged add-on package (Python files and the compiled module) into an installable zip.
+"""Packs the staged add-on package (Python files, the compiled module, the render templates) into
+an installable zip.
 
     python3 make_zip.py STAGE_DIR/sinew DEST.zip
 
@@ -13,7 +14,7 @@ with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
     for root, dirs, files in os.walk(src):
         dirs[:] = sorted(d for d in dirs if d != "__pycache__")
         for f in sorted(files):
-            if f.endswith((".py", ".so", ".json")):
+            if f.endswith((".py", ".so", ".json", ".blend")):
                 full = os.path.join(root, f)
                 z.write(full, os.path.join("sinew", os.path.relpath(full, src)))
 os.replace(tmp, dest)

@@ -5,8 +5,8 @@
 Run on every build (cheap: one stat per file). Copies the .py and .json files of SRC_DIR
 that are new or changed into STAGE_DIR and deletes the staged files whose source is gone
 (with their __pycache__ entries), so a module removed or renamed in the sources cannot
-still be imported from the build tree. The compiled module (`_native*.so`), which CMake
-builds into STAGE_DIR, is left alone. STAMP is touched whenever the staged package changed,
+still be imported from the build tree. What CMake builds into STAGE_DIR, the compiled module
+(`_native*.so`) and the render templates (`templates/*.blend`), is left alone. STAMP is touched whenever the staged package changed,
 so the add-on zip is packed again only then."""
 import os
 import shutil
@@ -15,6 +15,7 @@ import sys
 STAGED = (".py", ".json")
 MODULE_PREFIX = "_native"
 MODULE_SUFFIXES = (".so", ".pyd")
+TEMPLATES = "templates"
 
 
 def sources(src):
@@ -28,10 +29,10 @@ def sources(src):
     return out
 
 
-def is_module(rel):
-    name = os.path.basename(rel)
-    return (os.path.dirname(rel) == "" and name.startswith(MODULE_PREFIX)
-            and name.endswith(MODULE_SUFFIXES))
+def is_built(rel):
+    parent, name = os.path.split(rel)
+    return ((parent == "" and name.startswith(MODULE_PREFIX) and name.endswith(MODULE_SUFFIXES))
+            or (parent == TEMPLATES and name.endswith(".blend")))
 
 
 def stale(rel, wanted):
@@ -40,7 +41,7 @@ def stale(rel, wanted):
     if os.path.basename(parent) == "__pycache__":
         # mod.cpython-311.pyc belongs to mod.py beside the __pycache__ folder.
         return os.path.join(os.path.dirname(parent), name.split(".", 1)[0] + ".py") not in wanted
-    return rel not in wanted and not is_module(rel)
+    return rel not in wanted and not is_built(rel)
 
 
 def copy(src_file, dest_file):

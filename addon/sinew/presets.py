@@ -45,6 +45,11 @@ PRESETS = {
     # Air only, faint (a box of it surrounds the body): the ramp for marking air.
     "ct_air": _preset("Air", [
         (-1024, *AIR, 0.05), (-900, *AIR, 0.05), (-700, 0, 0, 0, 0), (1500, 0, 0, 0, 0)]),
+    # The body surface as a ghost: only the air-to-skin transition (no tissue is this light),
+    # about a voxel thick, so the skin shows as a faint envelope, strongest where seen edge-on.
+    # The renders' context (Show: Context, the render templates).
+    "ct_skin_ghost": _preset("Skin ghost", [
+        (-1024, 0, 0, 0, 0), (-650, *SKIN, 0), (-450, *SKIN, 0.3), (-300, *SKIN, 0.3), (-200, 0, 0, 0, 0)]),
 }
 
 DEFAULT_PRESET = "ct_muscle"

@@ -7,6 +7,8 @@ Geometry that needs the CT (a stroke outside the volume, a mark that sees nothin
 by the stages themselves; this module checks what the file alone can tell.
 """
 
+import os
+
 from .errors import SessionError, SpecError
 from .exports import KINDS as EXPORT_KINDS
 from .fields import boolean, integer, mapping, number, points, sequence, string, vec3
@@ -298,9 +300,34 @@ def _check_output(output):
              for i, k in enumerate(sequence(output.get("export", []), "output.export"))]
     if len(set(kinds)) != len(kinds):
         raise SpecError("output.export", f"names an export twice: {kinds}")
-    render = mapping(output.get("render", {}), "output.render", {"size", "samples", "camera"})
+    render = mapping(output.get("render", {}), "output.render",
+                     {"size", "samples", "camera", "template", "quality", "cameras", "frames"})
     for k, s in enumerate(sequence(render.get("size", [800, 800]), "output.render.size", 2)):
         integer(s, f"output.render.size[{k}]", 1, 16384)
     integer(render.get("samples", 32), "output.render.samples", 1, 1 << 16)
     if "camera" in render:
         _check_camera(render["camera"], "output.render.camera", sized=False)
+    if "template" in render:
+        t = render["template"]
+        if not (isinstance(t, str) and t.endswith(".blend")):
+            if not template_names():
+                raise SpecError("output.render.template", "this build has no render templates (Blender builds "
+                                                          "them: ./run build with Blender installed)")
+            string(t, "output.render.template", template_names())
+    string(render.get("quality", "final"), "output.render.quality", TEMPLATE_QUALITIES)
+    for k, c in enumerate(sequence(render.get("cameras", []), "output.render.cameras")):
+        string(c, f"output.render.cameras[{k}]")
+    integer(render.get("frames", 1), "output.render.frames", 1, 100000)
+    unused = sorted({"quality", "cameras", "frames"} & set(render))
+    if unused and "template" not in render:
+        raise SpecError(f"output.render.{unused[0]}", "applies to a template's renders: name output.render.template")
+
+
+# The render templates (blend_templates/) the build puts into the package.
+TEMPLATES_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "templates")
+TEMPLATE_QUALITIES = ("preview", "final")
+
+
+def template_names():
+    return tuple(sorted(os.path.splitext(f)[0] for f in os.listdir(TEMPLATES_DIR) if f.endswith(".blend"))
+                 if os.path.isdir(TEMPLATES_DIR) else ())

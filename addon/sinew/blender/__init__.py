@@ -4,9 +4,9 @@ The one place that registers everything: each module lists its classes (CLASSES)
 it has them, app handlers (HANDLERS), menu entries (MENUS) and 3D-view overlays (OVERLAYS);
 nothing registers itself.
 Modules by topic: scene_queries, regions, caches, ct_object, label_object, muscle_object,
-materials, render, marks, slicing_plane, plane_overlay, contours, contour_overlay, collisions, session_io
+materials, render, templates, marks, slicing_plane, plane_overlay, contours, contour_overlay, collisions, session_io
 (helpers); import_ops, export_ops, marking_ops, pick_ops, classify_ops, region_ops, session_ops,
-modeling_ops (operators); panels (UI: the sidebar tab and the View > Sinew menu).
+modeling_ops, render_ops (operators); panels (UI: the sidebar tab and the View > Sinew menu).
 """
 
 import atexit
@@ -14,11 +14,12 @@ import atexit
 import bpy
 
 from . import (caches, classify_ops, collisions, contour_overlay, export_ops, import_ops, marking_ops, marks,
-               modeling_ops, panels, pick_ops, plane_overlay, properties, region_ops, session_ops, slicing_plane)
+               modeling_ops, panels, pick_ops, plane_overlay, properties, region_ops, render_ops, session_ops,
+               slicing_plane)
 
 CLASSES = (properties.CLASSES + import_ops.CLASSES + export_ops.CLASSES + marking_ops.CLASSES
            + classify_ops.CLASSES + region_ops.CLASSES + session_ops.CLASSES + modeling_ops.CLASSES
-           + pick_ops.CLASSES + collisions.CLASSES + panels.CLASSES)
+           + pick_ops.CLASSES + collisions.CLASSES + render_ops.CLASSES + panels.CLASSES)
 HANDLERS = caches.HANDLERS + slicing_plane.HANDLERS
 MENUS = import_ops.MENUS + export_ops.MENUS + panels.MENUS
 OVERLAYS = marks.OVERLAYS + contour_overlay.OVERLAYS + collisions.OVERLAYS + plane_overlay.OVERLAYS

@@ -7,15 +7,19 @@ import time
 import bpy
 
 from .. import io
+from ..errors import SinewError
 from ..session import load_session, output_dir, run_session
 from ..transfer import resolve_spec
-from . import ct_object, label_object, materials, muscle_object, render
+from . import ct_object, label_object, materials, muscle_object, render, templates
 from .session_io import apply_session_state, muscles_into_scene, session_muscle_specs
 
 
 def run(session_path, log=print):
     session, base = load_session(session_path)
     out = output_dir(session, base)
+    settings = session.get("output", {}).get("render", {})
+    # A template file that is not there is found before anything runs.
+    template = templates.template_path(settings["template"], base) if "template" in settings else None
     report, volume, tf_spec, labels = run_session(session, base, log=log)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -24,7 +28,6 @@ def run(session_path, log=print):
     obj = ct_object.add_ct_object(bpy.context, volume, tf_spec, ct_object.ct_name(volume.source),
                                   tf_spec.get("preset", "CUSTOM"))
     apply_session_state(scene, session, obj, volume)
-    settings = session.get("output", {}).get("render", {})
     size = settings.get("size", [800, 800])
     render.setup_cycles(scene, size, settings.get("samples", 32))
     camera = (render.camera_from_spec(scene, settings["camera"]) if "camera" in settings
@@ -51,14 +54,17 @@ def run(session_path, log=print):
         muscles = muscle_object.add_muscle_object(bpy.context, report["outputs"]["muscles_vdb"],
                                                   min(volume.spacing) / upsample,
                                                   units=session.get("output", {}).get("units", io.DEFAULT_UNITS))
-        # Bone from the CT for context around the muscles, seen from behind unless the
-        # session names a camera (the calf muscles are posterior).
-        materials.set_transfer_function(obj.active_material, resolve_spec("ct_bone"))
-        if "camera" not in settings:
-            scene.camera = render.frame_camera(scene, obj, size, side=+1)
-        render_png("render_muscles.png", "muscles")
-        scene.camera = camera
-        materials.set_transfer_function(obj.active_material, tf_spec)
+        if template is not None:
+            render_template(bpy.context, template, settings, obj, render_png)
+        else:
+            # Bone from the CT for context around the muscles, seen from behind unless the
+            # session names a camera (the calf muscles are posterior).
+            materials.set_transfer_function(obj.active_material, resolve_spec("ct_bone"))
+            if "camera" not in settings:
+                scene.camera = render.frame_camera(scene, obj, size, side=+1)
+            render_png("render_muscles.png", "muscles")
+            scene.camera = camera
+            materials.set_transfer_function(obj.active_material, tf_spec)
         muscles.data.filepath = bpy.path.relpath(muscles.data.filepath)
         # The exported surfaces and fibers join the saved scene (after the renders, which show
         # the volume).
@@ -72,3 +78,25 @@ def run(session_path, log=print):
     report["outputs"]["blend"] = blend
     io.write_json(os.path.join(out, "report.json"), report)
     return report
+
+
+def render_template(context, path, settings, ct_obj, render_png):
+    """The muscles in their context through the template's cameras (the session's `cameras`,
+    default all): render_<camera>.png, or render_<camera>_<frame>.png over `frames`."""
+    applied = templates.apply_template(context, path, [ct_obj], settings.get("quality", "final"),
+                                       settings.get("frames"))
+    scene = context.scene
+    roles = settings.get("cameras") or list(applied["cameras"])
+    unknown = [r for r in roles if r not in applied["cameras"]]
+    if unknown:
+        raise SinewError(f"output.render.cameras: {path} has no camera {unknown[0]!r} "
+                         f"(its cameras: {', '.join(applied['cameras'])})")
+    for role in roles:
+        scene.camera = applied["cameras"][role]
+        if scene.frame_end == 1:
+            render_png(f"render_{role}.png", role)
+            continue
+        for frame in range(scene.frame_start, scene.frame_end + 1):
+            scene.frame_set(frame)
+            render_png(f"render_{role}_{frame:04d}.png", f"{role}_{frame:04d}")
+        scene.frame_set(scene.frame_start)

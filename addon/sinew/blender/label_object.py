@@ -1,5 +1,7 @@
 """The label Volume object beside the CT: one colour and opacity per region, from the
-region list. Each region is its own 0/1 grid so rendering never blends two region ids."""
+region list. Each region is its own 0/1 grid so rendering never blends two region ids.
+The context Volume object shows the same grids as an illustration's context (the paper's
+Figures 8-10): each region hidden, ghosted or solid (its context style), in its colour."""
 
 import os
 
@@ -7,6 +9,7 @@ import bpy
 
 from .. import io
 from ..errors import REPORTED, SinewError
+from ..transfer import resolve_spec
 from . import caches, materials
 from .ct_object import MM_TO_M, mm_to_world
 
@@ -15,10 +18,34 @@ def _region_nodes(mat):
     return {n["sinew_region"]: n for n in mat.node_tree.nodes if "sinew_region" in n}
 
 
-def build_label_material(mat, regions, voxel_size):
+# Opacity per voxel of each context style: a ghost lets what it wraps show through (a skin
+# shell a few voxels thick dims it by a tenth), a solid hides what lies behind it.
+CONTEXT_OPACITY = {"HIDDEN": 0.0, "GHOST": 0.03, "SOLID": 0.9}
+CONTEXT_BY_NAME = {"skin": "GHOST", "bone": "SOLID"}  # AUTO: every other region is hidden
+
+
+def context_style(region):
+    if region.context_style != "AUTO":
+        return region.context_style
+    return CONTEXT_BY_NAME.get(region.name.lower(), "HIDDEN")
+
+
+def _label_opacity(region):
+    return region.opacity
+
+
+def _context_opacity(region):
+    return CONTEXT_OPACITY[context_style(region)]
+
+
+def _opacity_of(obj):
+    return _context_opacity if obj.get("sinew_context") else _label_opacity
+
+
+def build_label_material(mat, regions, voxel_size, opacity=_label_opacity):
     """(Re)builds the node tree: per region, grid mask x density drives an emission in the
     region's colour and an absorption; all are added up. voxel_size: one voxel in Blender
-    units, which turns opacity per voxel into density."""
+    units, which turns opacity per voxel (opacity(region)) into density."""
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
     out = nodes.new("ShaderNodeOutputMaterial")
@@ -56,30 +83,35 @@ def build_label_material(mat, regions, voxel_size):
             total = add
     if total is not None:
         links.new(total.outputs[0], out.inputs["Volume"])
-    set_label_colours(mat, regions, voxel_size)
+    set_label_colours(mat, regions, voxel_size, opacity)
 
 
-def set_label_colours(mat, regions, voxel_size):
+def set_label_colours(mat, regions, voxel_size, opacity=_label_opacity):
     by_id = {r.region_id: r for r in regions}
     for n in mat.node_tree.nodes:
         if "sinew_region" in n and n["sinew_region"] in by_id:
-            n.inputs[1].default_value = materials.density(by_id[n["sinew_region"]].opacity, voxel_size)
+            n.inputs[1].default_value = materials.density(opacity(by_id[n["sinew_region"]]), voxel_size)
         if "sinew_region_colour" in n and n["sinew_region_colour"] in by_id:
             n.inputs["Color"].default_value = (*by_id[n["sinew_region_colour"]].color, 1.0)
 
 
 def update_label_colours(scene):
-    """Re-colours every label object from the region list (no re-classification); a region
-    list that changed shape rebuilds the material."""
+    """Re-colours every label and context object from the region list (no re-classification);
+    a region list that changed shape rebuilds the material (keeping a cutaway)."""
     regions = list(scene.sinew.regions)
     for obj in scene.objects:
-        if obj.type != "VOLUME" or not obj.get("sinew_labels") or not obj.active_material:
+        if obj.type != "VOLUME" or obj.get("sinew_skin_ghost") or not (obj.get("sinew_labels")
+                                                                     or obj.get("sinew_context")):
             continue
         mat = obj.active_material
+        if mat is None:
+            continue
         if set(_region_nodes(mat)) != {r.region_id for r in regions}:
-            build_label_material(mat, regions, obj["sinew_voxel_size"])
+            cutter = materials.cutaway_of(mat)
+            build_label_material(mat, regions, obj["sinew_voxel_size"], _opacity_of(obj))
+            materials.set_cutaway([mat], cutter)
         else:
-            set_label_colours(mat, regions, obj["sinew_voxel_size"])
+            set_label_colours(mat, regions, obj["sinew_voxel_size"], _opacity_of(obj))
 
 
 def find_labels(scene, ct_obj):
@@ -129,6 +161,43 @@ def show_labels(context, ct_obj, label_volume, region_names):
     caches.load_grids(obj.data, path)
     build_label_material(obj.active_material, regions, obj["sinew_voxel_size"])
     return obj
+
+
+def show_context(context, ct_obj):
+    """The CT as the muscles' context: its skin a ghost (the CT under the ct_skin_ghost
+    transfer function) and, once classified, its regions each in its context style
+    (context_style). The scene then shows the context (the Classify panel's Show: Context)."""
+    scene = context.scene
+    _skin_ghost(scene, ct_obj)
+    labels = find_labels(scene, ct_obj)
+    if labels is not None:
+        obj = next((o for o in scene.objects if o.get("sinew_context") == ct_obj.name and o.get("sinew_voxel_size")),
+                   None)
+        if obj is None:
+            mat, _, _ = materials.node_material(f"{ct_obj.name} context")
+            obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} context", "sinew_context", mat)
+            obj["sinew_voxel_size"] = labels["sinew_voxel_size"]
+        obj.data.filepath = labels.data.filepath
+        obj.data.grids.load()
+        build_label_material(obj.active_material, list(scene.sinew.regions), obj["sinew_voxel_size"],
+                             _context_opacity)
+    if scene.sinew.display != "CONTEXT":  # its update shows the context (and calls this again)
+        scene.sinew.display = "CONTEXT"
+
+
+def _skin_ghost(scene, ct_obj):
+    """The context's skin: a second view of the CT's grid under ct_skin_ghost."""
+    if any(o.get("sinew_context") == ct_obj.name and o.get("sinew_skin_ghost") for o in scene.objects):
+        return
+    ct_mat = ct_obj.active_material
+    mat = materials.create_ct_material(f"{ct_obj.name} skin ghost", io.CT_GRID, resolve_spec("ct_skin_ghost"),
+                                       min(ct_obj.sinew_ct.spacing) * MM_TO_M,
+                                       ct_mat.node_tree.nodes[materials.OFFSET].inputs[1].default_value)
+    obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} skin ghost", "sinew_context", mat)
+    obj["sinew_skin_ghost"] = True
+    obj.matrix_world = ct_obj.matrix_world  # the CT's own grid, centred (ct_object)
+    obj.data.filepath = ct_obj.data.filepath
+    obj.data.grids.load()
 
 
 UNSURE_BELOW = 0.9  # confidence (the winning class probability) under which a voxel glows

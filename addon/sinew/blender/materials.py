@@ -114,3 +114,73 @@ def get_transfer_function(mat):
     return {"window": [window.inputs["From Min"].default_value, window.inputs["From Max"].default_value],
             "interpolation": ramp.interpolation if ramp.interpolation == "CONSTANT" else "LINEAR",
             "stops": [[e.position, *e.color] for e in ramp.elements]}
+
+
+CUTAWAY = "Sinew Cutaway"  # the Mix Shader between a material's volume and its output
+CUTAWAY_COORDINATES = "Sinew Cutaway Coordinates"
+CUTAWAY_INSIDE = "Sinew Cutaway Inside"  # node group: 1 inside the unit cube (-1..1), else 0
+
+
+def _inside_group():
+    group = bpy.data.node_groups.get(CUTAWAY_INSIDE)
+    if group is not None:
+        return group
+    group = bpy.data.node_groups.new(CUTAWAY_INSIDE, "ShaderNodeTree")
+    group.inputs.new("NodeSocketVector", "Vector")
+    group.outputs.new("NodeSocketFloat", "Inside")
+    nodes, links = group.nodes, group.links
+    inp, out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    absolute = nodes.new("ShaderNodeVectorMath")
+    absolute.operation = "ABSOLUTE"
+    xyz = nodes.new("ShaderNodeSeparateXYZ")
+    xy, xyz_max = nodes.new("ShaderNodeMath"), nodes.new("ShaderNodeMath")
+    xy.operation = xyz_max.operation = "MAXIMUM"
+    inside = nodes.new("ShaderNodeMath")
+    inside.operation = "LESS_THAN"
+    inside.inputs[1].default_value = 1.0
+    links.new(inp.outputs[0], absolute.inputs[0])
+    links.new(absolute.outputs[0], xyz.inputs[0])
+    links.new(xyz.outputs[0], xy.inputs[0])
+    links.new(xyz.outputs[1], xy.inputs[1])
+    links.new(xy.outputs[0], xyz_max.inputs[0])
+    links.new(xyz.outputs[2], xyz_max.inputs[1])
+    links.new(xyz_max.outputs[0], inside.inputs[0])
+    links.new(inside.outputs[0], out.inputs[0])
+    for k, n in enumerate((inp, absolute, xyz, xy, xyz_max, inside, out)):
+        n.location = (200 * k, 0)
+    return group
+
+
+def cutaway_of(mat):
+    """The object whose box cuts the material's volume away, or None."""
+    coords = mat.node_tree.nodes.get(CUTAWAY_COORDINATES)
+    return coords.object if coords is not None else None
+
+
+def set_cutaway(mats, cutter):
+    """Cuts each material's volume away inside the cube of the Empty `cutter` (its -1..1 in
+    its own axes: move, turn and scale it to cut elsewhere); cutter None removes the cut. The
+    volume shader passes through a Mix Shader whose other input is empty: no volume inside."""
+    for mat in mats:
+        nodes, links = mat.node_tree.nodes, mat.node_tree.links
+        out = next((n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial"), None)
+        mix = nodes.get(CUTAWAY)
+        if mix is not None:  # undo an earlier cut: the volume goes to the output again
+            source = mix.inputs[1].links[0].from_socket if mix.inputs[1].links else None
+            for name in (CUTAWAY, CUTAWAY_COORDINATES, CUTAWAY_INSIDE):
+                if nodes.get(name) is not None:
+                    nodes.remove(nodes[name])
+            if source is not None and out is not None:
+                links.new(source, out.inputs["Volume"])
+        if cutter is None or out is None or not out.inputs["Volume"].links:
+            continue
+        source = out.inputs["Volume"].links[0].from_socket
+        coords = _node(nodes, "ShaderNodeTexCoord", CUTAWAY_COORDINATES, (out.location.x, out.location.y - 300))
+        coords.object = cutter
+        inside = _node(nodes, "ShaderNodeGroup", CUTAWAY_INSIDE, (out.location.x + 200, out.location.y - 300))
+        inside.node_tree = _inside_group()
+        mix = _node(nodes, "ShaderNodeMixShader", CUTAWAY, (out.location.x + 200, out.location.y))
+        links.new(coords.outputs["Object"], inside.inputs[0])
+        links.new(inside.outputs[0], mix.inputs["Fac"])
+        links.new(source, mix.inputs[1])  # Fac 0 (outside): the volume; 1 (inside): nothing
+        links.new(mix.outputs[0], out.inputs["Volume"])

@@ -84,8 +84,9 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         col.operator("sinew.region_add", icon="ADD", text="")
         col.operator("sinew.region_remove", icon="REMOVE", text="")
         if 0 <= s.active_region_index < len(s.regions):
-            layout.prop(s.regions[s.active_region_index], "opacity", slider=True,
-                        text=f"{s.regions[s.active_region_index].name} opacity")
+            region = s.regions[s.active_region_index]
+            layout.prop(region, "opacity", slider=True, text=f"{region.name} opacity")
+            layout.prop(region, "context_style", text=f"{region.name} in context")
         layout.operator("sinew.mark_points", icon="RESTRICT_SELECT_OFF")
         row = layout.row(align=True)
         row.operator("sinew.remove_last_mark", icon="BACK", text="Undo mark")
@@ -184,6 +185,30 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         row.operator("sinew.delete_muscle", icon="TRASH")
 
 
+class SINEW_PT_render(SidebarPanel, bpy.types.Panel):
+    bl_idname = "SINEW_PT_render"
+    bl_label = "Render"
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.scene.sinew
+        row = layout.row(align=True)
+        row.prop(s, "render_template", text="")
+        row.prop(s, "render_quality", text="")
+        op = layout.operator("sinew.apply_template", icon="SCENE")
+        op.template, op.quality = s.render_template, s.render_quality
+        cameras = sorted((o for o in context.scene.objects if o.get("sinew_camera")), key=lambda o: o.name)
+        if cameras:
+            row = layout.row(align=True)
+            for cam in cameras:
+                role = cam["sinew_camera"]
+                row.operator("sinew.template_camera", text=role, icon="VIEW_CAMERA",
+                             depress=context.scene.camera == cam).role = role
+        layout.operator("sinew.select_key_light", icon="LIGHT_SUN")
+        if context.scene.frame_end > 1:
+            layout.label(text=f"Turntable: Render Animation, {context.scene.frame_end} frames", icon="RENDER_ANIMATION")
+
+
 class SINEW_MT_view3d(bpy.types.Menu):
     """Every Sinew operator of the 3D view, so F3 finds them (View > Sinew)"""
 
@@ -212,6 +237,10 @@ class SINEW_MT_view3d(bpy.types.Menu):
         layout.operator("sinew.clone_muscle")
         layout.operator("sinew.delete_muscle")
         layout.separator()
+        layout.separator()
+        layout.operator("sinew.apply_template", icon="SCENE")
+        layout.operator("sinew.select_key_light", icon="LIGHT_SUN")
+        layout.separator()
         layout.operator("sinew.export")
 
 
@@ -221,5 +250,5 @@ def menu_view(self, context):
 
 
 CLASSES = (SINEW_MT_view3d, SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters,
-           SINEW_PT_model)
+           SINEW_PT_model, SINEW_PT_render)
 MENUS = ((bpy.types.VIEW3D_MT_view, menu_view),)

@@ -6,6 +6,7 @@ import bpy
 
 from ..parameters import CLASSIFICATION, MUSCLE, MUSCLE_VOLUME
 from ..presets import PRESETS
+from ..schema import TEMPLATE_QUALITIES, template_names
 from ..transfer import resolve_spec
 from . import label_object, materials, regions, slicing_plane
 from ..errors import REPORTED
@@ -94,6 +95,19 @@ class SinewMuscleSettings(bpy.types.PropertyGroup):
                                                min=1.0, max=31.0)
 
 
+def template_items(self, context):
+    return [(n, n.replace("_", " ").capitalize(), f"The {n} template") for n in template_names()] or [
+        ("NONE", "None built", "The build made no templates (Blender builds them)")]
+
+
+def _display_changed(scene):
+    if scene.sinew.display == "CONTEXT":
+        for obj in scene.objects:
+            if obj.type == "VOLUME" and obj.sinew_ct.is_ct:
+                label_object.show_context(bpy.context, obj)
+    regions.apply_display(scene)
+
+
 def _recolour(self, context):
     label_object.update_label_colours(context.scene)
 
@@ -105,6 +119,13 @@ class SinewRegion(bpy.types.PropertyGroup):
                                          default=(0.5, 0.5, 0.5), update=_recolour)
     opacity: bpy.props.FloatProperty(name="Opacity", default=0.15, min=0.0, max=1.0, update=_recolour,
                                      description="Opacity per voxel of this region in the label volume")
+    context_style: bpy.props.EnumProperty(
+        name="Context", default="AUTO", update=_recolour,
+        description="How the region shows around the muscles (Show: Context, and the render templates)", items=[
+            ("AUTO", "Auto", "Ghosted for skin, solid for bone, hidden otherwise"),
+            ("HIDDEN", "Hidden", "Not shown"),
+            ("GHOST", "Ghosted", "Faint: what it wraps shows through"),
+            ("SOLID", "Solid", "Opaque: it hides what lies behind it")])
 
 
 class SinewMark(bpy.types.PropertyGroup):
@@ -167,12 +188,18 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
                                           description="Give unseeded regions the most similar labeled neighbour")
     display: bpy.props.EnumProperty(name="Show", default="BOTH", items=[
         ("CT", "CT", "The CT only"), ("LABELS", "Labels", "The label volume only"),
-        ("BOTH", "Both", "CT and labels")], update=lambda self, ctx: regions.apply_display(ctx.scene))
+        ("BOTH", "Both", "CT and labels"),
+        ("CONTEXT", "Context", "The regions as the muscles' context: each hidden, ghosted or solid (its context "
+                               "style)")], update=lambda self, ctx: _display_changed(ctx.scene))
     last_report: bpy.props.StringProperty()
     show_confidence: bpy.props.BoolProperty(
         name="Show where unsure", default=False, update=lambda self, ctx: label_object.apply_confidence_display(ctx.scene),
         description="A faint yellow glow where the classification is unsure (the winning class probability under "
                     "0.9): the next mark helps most there")
+    render_template: bpy.props.EnumProperty(name="Template", items=template_items,
+                                            description="The render template Apply starts from")
+    render_quality: bpy.props.EnumProperty(name="Quality", default="preview", items=[
+        (q, q.capitalize(), f"The template's {q} render settings") for q in TEMPLATE_QUALITIES])
     show_slicing_planes: bpy.props.BoolProperty(
         name="Show slicing planes", default=True, update=lambda self, ctx: slicing_plane.show_planes(ctx.scene),
         description="Slicing planes in the viewport (they are never rendered): hide them to see the muscles")

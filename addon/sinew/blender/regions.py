@@ -34,12 +34,14 @@ def add_region(scene, name, colour, opacity=None, region_id=None):
 
 
 def apply_display(scene):
-    """Shows the CT, the labels or both, as the Classify panel's Show buttons say."""
+    """Shows the CT, the labels, both or the context, as the Classify panel's Show buttons say."""
     s = scene.sinew
     for obj in scene.objects:
         if obj.type != "VOLUME":
             continue
         if obj.sinew_ct.is_ct:
-            obj.hide_viewport = obj.hide_render = s.display == "LABELS"
+            obj.hide_viewport = obj.hide_render = s.display not in ("CT", "BOTH")
         elif obj.get("sinew_labels"):
-            obj.hide_viewport = obj.hide_render = s.display == "CT"
+            obj.hide_viewport = obj.hide_render = s.display not in ("LABELS", "BOTH")
+        elif obj.get("sinew_context"):
+            obj.hide_viewport = obj.hide_render = s.display != "CONTEXT"
