@@ -183,6 +183,11 @@ def test_a_template_brings_its_key_light_and_the_fibers_keep_following_it(phanto
     after = light.matrix_world.to_3x3() @ Vector((0, 0, 1))
     expected = Vector((0.45, -0.55, 0.70)).normalized()  # build_templates: key from front-left-above
     assert after.angle(expected) < 1e-3, after
+    # What the line illumination reads: the light's direction (a light off every axis, so a
+    # transposed matrix read would show).
+    mat = muscles.active_material.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    dot = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeVectorMath" and n.operation == "DOT_PRODUCT")
+    assert Vector(dot.inputs[1].default_value).angle(expected) < 1e-3, dot.inputs[1].default_value[:]
     # Applied again (another template), the key light stays the same object.
     templates.apply_template(bpy.context, templates.template_path("turntable"), [ct])
     assert bpy.data.objects[muscle_object.KEY_LIGHT] == light and light.name in scene.objects

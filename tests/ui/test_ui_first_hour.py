@@ -116,23 +116,6 @@ def _labeled_phantom(window, area, region):
 
     return uitest.labeled_phantom(import_ct)
 
-def _f3(window, region, text):
-    """F3, the words typed, Enter: what a user does to run an operator by name."""
-    yield from uitest.key(window, region, "F3")
-    yield 0.5
-    x, y = region.x + region.width // 2, region.y + region.height // 2
-    for ch in text:
-        kind = "SPACE" if ch == " " else ch.upper()
-        window.event_simulate(type=kind, value="PRESS", unicode=ch, x=x, y=y)
-        window.event_simulate(type=kind, value="RELEASE", x=x, y=y)
-        yield 0.05
-    yield 0.5
-    uitest.screenshot(f"ui_f3_{text.replace(' ', '_')}.png")
-    window.event_simulate(type="RET", value="PRESS", x=x, y=y)
-    window.event_simulate(type="RET", value="RELEASE", x=x, y=y)
-    yield 0.5
-
-
 def _click(window, region, x, y):
     window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + x, y=region.y + y)
     yield 0.1
@@ -155,7 +138,7 @@ def test_f3_pick_in_volume_then_add_a_slicing_plane():
     ct = _labeled_phantom(window, area, region)
     yield 1.0
     cursor = tuple(scene.cursor.location)
-    yield from _f3(window, region, "pick in volume")
+    yield from uitest.f3(window, region, "pick in volume")
     header = next(r for r in area.regions if r.type == "HEADER")
     rows = slice(header.y + 2, header.y + header.height - 2)
     cols = slice(header.x + header.width // 3, header.x + header.width)
@@ -170,13 +153,13 @@ def test_f3_pick_in_volume_then_add_a_slicing_plane():
     hit = world_to_mm(ct) @ scene.cursor.location
     r = np.hypot(hit.x - 120.0, hit.y - 215.0)
     assert 4.0 <= r <= 10.5 and abs(hit.x - 127.0) < 1.0 and abs(hit.z - 330.0) < 1.0, tuple(hit)
-    yield from _f3(window, region, "add slicing plane")
+    yield from uitest.f3(window, region, "add slicing plane")
     planes = [o for o in scene.objects if o.sinew_muscle.is_slicing_plane]
     assert len(planes) == 1 and planes[0].sinew_muscle.muscle_name == "muscle", planes
     # With the cursor elsewhere (as Shift+right click leaves it), Add slicing plane offers the
     # pick: the plane follows the click on the muscle.
     scene.cursor.location = (0.0, 0.0, 0.0)
-    yield from _f3(window, region, "add slicing plane")
+    yield from uitest.f3(window, region, "add slicing plane")
     assert len([o for o in scene.objects if o.sinew_muscle.is_slicing_plane]) == 1
     target = view3d_utils.location_3d_to_region_2d(region, rv3d, mm_to_world(ct) @ Vector((113.0, 215.0, 320.0)))
     yield from _click(window, region, int(target.x), int(target.y))

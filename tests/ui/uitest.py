@@ -91,6 +91,23 @@ def key(window, region, key_type, ctrl=False, shift=False):
     yield 0.2
 
 
+def f3(window, region, text):
+    """F3, the words typed, Enter: what a user does to run an operator by name."""
+    yield from key(window, region, "F3")
+    yield 0.5
+    x, y = region.x + region.width // 2, region.y + region.height // 2
+    for ch in text:
+        kind = "SPACE" if ch == " " else ch.upper()
+        window.event_simulate(type=kind, value="PRESS", unicode=ch, x=x, y=y)
+        window.event_simulate(type=kind, value="RELEASE", x=x, y=y)
+        yield 0.05
+    yield 0.5
+    screenshot(f"ui_f3_{text.replace(' ', '_')}.png")
+    window.event_simulate(type="RET", value="PRESS", x=x, y=y)
+    window.event_simulate(type="RET", value="RELEASE", x=x, y=y)
+    yield 0.5
+
+
 def screenshot(name):
     os.makedirs(SCREENSHOTS, exist_ok=True)
     path = os.path.join(SCREENSHOTS, name)

@@ -68,7 +68,8 @@ def key_light(scene):
 def _drive_light_direction(socket, light):
     """socket (a vector input) = the direction towards `light` in world axes, its +Z axis:
     one driver per component reading its world matrix (averaged single variables: no Python,
-    so background renders evaluate them)."""
+    so background renders evaluate them). A data path indexes the matrix as stored, column
+    first: matrix_world[2][i] is component i of the Z axis (Python's matrix_world[i][2])."""
     for axis in range(3):
         fcurve = socket.driver_add("default_value", axis)
         driver = fcurve.driver
@@ -77,7 +78,7 @@ def _drive_light_direction(socket, light):
         var.type = "SINGLE_PROP"
         var.targets[0].id_type = "OBJECT"
         var.targets[0].id = light
-        var.targets[0].data_path = f"matrix_world[{axis}][2]"
+        var.targets[0].data_path = f"matrix_world[2][{axis}]"
 
 
 def _material(name, voxel_size, light):

@@ -86,7 +86,7 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         if 0 <= s.active_region_index < len(s.regions):
             region = s.regions[s.active_region_index]
             layout.prop(region, "opacity", slider=True, text=f"{region.name} opacity")
-            layout.prop(region, "context_style", text=f"{region.name} in context")
+            layout.prop(region, "context_style", text="In context")
         layout.operator("sinew.mark_points", icon="RESTRICT_SELECT_OFF")
         row = layout.row(align=True)
         row.operator("sinew.remove_last_mark", icon="BACK", text="Undo mark")
@@ -94,7 +94,7 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         layout.prop(s, "show_marks")
         layout.label(text=f"{len(s.marks)} marks")
         layout.operator("sinew.classify", icon="PLAY")
-        layout.prop(s, "display", expand=True)
+        layout.grid_flow(columns=2, even_columns=True, align=True).prop(s, "display", expand=True)
         layout.prop(s, "show_confidence")
         if s.last_report:
             report = json.loads(s.last_report)
