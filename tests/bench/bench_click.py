@@ -14,9 +14,7 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -125,23 +123,9 @@ def main():
         inside_blender(args)
         sys.stdout.flush()
         os._exit(0)
-    out = os.path.abspath(args.out)
-    os.makedirs(os.path.dirname(out), exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".json")
-    os.close(fd)
-    try:
-        cmd = [args.blender, "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1",
-               "-P", os.path.abspath(__file__), "--", "--inside", "--out", tmp, "--reps", str(args.reps)]
-        run = subprocess.run(cmd, capture_output=True, text=True)
-        if run.returncode != 0 or os.path.getsize(tmp) == 0:
-            sys.stderr.write(run.stdout[-4000:] + run.stderr[-4000:])
-            sys.exit(f"bench_click: Blender failed (exit {run.returncode})")
-        with open(tmp) as f:
-            res = json.load(f)
-    finally:
-        os.unlink(tmp)
-    with open(out, "w") as f:
-        json.dump(res, f, indent=2)
+    from _in_blender import run_inside  # here, not at the top: Blender runs this file without its folder on sys.path
+
+    res = run_inside(__file__, args.blender, ["--reps", str(args.reps)], args.out)
     s = res["median_stages_s"]
     print(f"bench_click: add a mark + re-classify the demo CT {tuple(res['dims'])} in Blender "
           f"{res['blender']}: median {res['median_total_s']:.2f} s over {res['repetitions']} "
