@@ -49,7 +49,7 @@ PRESETS = {
     # about a voxel thick, so the skin shows as a faint envelope, strongest where seen edge-on.
     # The renders' context (Show: Context, the render templates).
     "ct_skin_ghost": _preset("Skin ghost", [
-        (-1024, 0, 0, 0, 0), (-650, *SKIN, 0), (-450, *SKIN, 0.3), (-300, *SKIN, 0.3), (-200, 0, 0, 0, 0)]),
+        (-1024, 0, 0, 0, 0), (-650, *SKIN, 0), (-450, *SKIN, 0.1), (-300, *SKIN, 0.1), (-200, 0, 0, 0, 0)]),
 }
 
 DEFAULT_PRESET = "ct_muscle"

@@ -22,6 +22,8 @@ class SINEW_OT_apply_template(bpy.types.Operator):
     template: bpy.props.EnumProperty(name="Template", items=template_items)
     quality: bpy.props.EnumProperty(name="Quality", default="preview", items=[
         (q, q.capitalize(), f"The template's {q} render settings (size, samples)") for q in TEMPLATE_QUALITIES])
+    frames: bpy.props.IntProperty(name="Frames", default=0, min=0, max=100000,
+                                  description="Frames to render (a turntable turns once over them); 0: the template's")
 
     def invoke(self, context, event):
         return context.window_manager.invoke_props_dialog(self)
@@ -31,7 +33,8 @@ class SINEW_OT_apply_template(bpy.types.Operator):
         if self.template == "NONE":
             raise SinewError("the build made no render templates: is Blender installed where Sinew was built?")
         ct = require_ct(context)
-        applied = templates.apply_template(context, templates.template_path(self.template), [ct], self.quality)
+        applied = templates.apply_template(context, templates.template_path(self.template), [ct], self.quality,
+                                           self.frames or None)
         context.scene.sinew.render_template = self.template
         cameras = ", ".join(applied["cameras"])
         frames = context.scene.frame_end

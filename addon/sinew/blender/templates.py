@@ -103,6 +103,8 @@ def apply_template(context, path, subject, quality="preview", frames=None):
         scene.world = worlds[settings["world"]]
     set_quality(scene, settings, quality)
     _set_frames(scene, objects, frames or settings.get("frames", 1))
+    if scene.render.filepath in ("", "/tmp/", "/tmp\\"):  # Blender's default: frames beside the .blend instead
+        scene.render.filepath = f"//render_{settings['name']}_"
     cutter = next((o for o in objects if o.get("sinew_cutaway")), None)
     ct = next((o for o in subject if o.sinew_ct.is_ct), None)
     if settings.get("context") and ct is not None:
