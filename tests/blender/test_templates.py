@@ -191,3 +191,30 @@ def test_a_template_brings_its_key_light_and_the_fibers_keep_following_it(phanto
     # Applied again (another template), the key light stays the same object.
     templates.apply_template(bpy.context, templates.template_path("turntable"), [ct])
     assert bpy.data.objects[muscle_object.KEY_LIGHT] == light and light.name in scene.objects
+
+
+def test_each_template_renders_the_demo_headless(addon, tmp_path):
+    """The demo session (the leg CT, its classification and muscles) under every template,
+    rendered small through each of its cameras: the muscles show red in some view and the
+    context (skin, bone) stands out of the background in every view."""
+    from sinew.blender import batch, templates
+
+    with open(os.path.join(ROOT, "data", "demo", "leg_session.json")) as f:
+        session = json.load(f)
+    session["volume"]["path"] = os.path.join(ROOT, "data", "demo", session["volume"]["path"])
+    session["output"] = {"dir": str(tmp_path / "out"), "render": {"size": [8, 16], "samples": 1}}
+    path = tmp_path / "demo.json"
+    path.write_text(json.dumps(session))
+    batch.run(str(path), log=lambda *a: None)
+    scene = bpy.context.scene
+    ct = next(o for o in scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct)
+    for name in template_names():
+        applied = templates.apply_template(bpy.context, templates.template_path(name), [ct])
+        scene.cycles.samples = 2
+        red = 0
+        for role, cam in applied["cameras"].items():
+            scene.camera = cam
+            px = _render(scene, tmp_path / f"{name}_{role}.png", percent=10)
+            assert (np.abs(px - px[0, 0]).sum(axis=2) > 0.1).mean() > 0.02, (name, role)
+            red += _red(px).sum()
+        assert red > 20, (name, red)
