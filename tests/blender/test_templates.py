@@ -80,6 +80,23 @@ def test_a_session_renders_the_muscles_in_their_context_through_the_template_cam
     assert front[5, 5].mean() > 0.7  # the plate's light background
 
 
+def test_a_session_renders_a_turntable_frame_by_frame(small_ct, tmp_path):
+    """A turntable of 4 frames chosen by the session: four renders a quarter turn apart, so no
+    two alike, and a fifth frame (the first again) not rendered."""
+    session = tmp_path / "s.json"
+    session.write_text(json.dumps(labeled_muscle_session(small_ct, 125.5, 128.5, output={
+        "dir": "out", "render": {"size": [8, 8], "samples": 1, "template": "turntable", "quality": "preview",
+                                 "frames": 4}})))
+    r = run_batch(session)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr
+    out = tmp_path / "out"
+    frames = [_pixels(out / f"render_orbit_{f:04d}.png") for f in range(1, 5)]
+    assert not (out / "render_orbit_0005.png").exists()
+    for a in range(4):
+        for b in range(a + 1, 4):
+            assert np.abs(frames[a] - frames[b]).mean() > 0.002, (a + 1, b + 1)
+
+
 @pytest.mark.parametrize("doc, message", [
     ({"template": "atlas_plates"}, "output.render.template"),
     ({"template": "mine.blend"}, "mine.blend: no such template file"),
