@@ -208,20 +208,34 @@ def test_demo_muscle_session(ct, tmp_path):
     path = os.path.join(ROOT, "data", "demo", "leg_muscles_session.json")
     with open(path) as f:
         s = json.load(f)
+    # The muscles-only variant models the demo's muscles (data/demo/leg_session.json) as they are.
+    with open(os.path.join(ROOT, "data", "demo", "leg_session.json")) as f:
+        demo = json.load(f)["muscles"]
+    assert [{k: v for k, v in m.items() if k != "allowed_regions"} for m in demo] == s["muscles"]
     for m in s["muscles"]:
         m["allowed_regions"] = ["muscle", 0]  # 0: the fat between the HU bands
     report = modeling.model_session_muscles(s, ct, hu_labels(ct), os.path.dirname(path), str(tmp_path))
-    assert [m["name"] for m in report["muscles"]] == ["gastrocnemius_lateral", "gastrocnemius_medial"]
+    assert [m["name"] for m in report["muscles"]] == ["gastrocnemius_lateral", "gastrocnemius_medial", "soleus",
+                                                       "tibialis_anterior", "fibularis_longus"]
     # Upsampled twice: half-millimetre muscle grids.
     assert report["muscle_volume"]["voxel_size"] == [0.5, 0.5, 0.5]
     assert report["muscle_volume"]["dims"] == [2 * d for d in ct.dims]
     for m in report["muscles"]:
-        assert m["penetration"]["ok"]  # clear of bone and skin in the HU labels
+        assert m["penetration"]["ok"], m["name"]  # clear of bone in the HU labels
+    entries = {m["name"]: m for m in s["muscles"]}
     for name, pts, tendon in modeling.read_fibers_json(report["files"]["fibers"]):
-        assert pts.shape == (400, 128, 3)
-        # Strokes run from the knee down: the rear tendon (Achilles) is the distal fifth.
+        entry = entries[name]
+        assert pts.shape == (entry["fiber_count"], entry["stations"], 3)
+        # Strokes run from the knee down: the rear tendon is the distal end, the session's
+        # fraction of the axis (the same stations on every fiber).
         assert pts[:, -1, 2].max() < pts[:, 0, 2].min()
-        assert tendon[:, -1].all() and not tendon[:, :100].any()
+        per_station = tendon.any(axis=0)
+        assert (tendon == per_station).all()
+        first = int(np.argmax(per_station))
+        assert per_station[first:].all() and not per_station[:first].any()
+        axis = pts.mean(axis=0)
+        along = np.r_[0, np.cumsum(np.linalg.norm(np.diff(axis, axis=0), axis=1))]
+        assert 1 - along[first] / along[-1] == pytest.approx(entry["tendon"]["fraction"], abs=0.03)
 
 
 def test_model_muscle_writes_only_muscle_grids_and_refuses_a_collision_naming_it(ct, tmp_path):

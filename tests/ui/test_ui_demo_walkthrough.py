@@ -1,6 +1,7 @@
 """The user guide's path on the demo leg in the real UI: load the demo session, classify,
-build its two gastrocnemius heads from their planes, then a third muscle of one's own (a plane
-picked in the calf, two strokes, a build that needs fat allowed or a shrink). Its screenshots
+build its five calf muscles from their planes (the two gastrocnemius heads, the soleus, the
+tibialis anterior, the fibularis longus), then a muscle of one's own (a plane picked in the
+calf, two strokes, a build that needs fat allowed or a shrink). Its screenshots
 are the ones docs/walkthrough.md shows (copied from build/screenshots/walk_*.png)."""
 import os
 import sys
@@ -39,7 +40,8 @@ def test_the_demo_path_from_the_user_guide():
     yield 1.0
     scene = bpy.context.scene
     planes = sorted((o for o in scene.objects if o.sinew_muscle.is_slicing_plane), key=lambda o: o.name)
-    assert [p.sinew_muscle.muscle_name for p in planes] == ["gastrocnemius_lateral", "gastrocnemius_medial"]
+    assert sorted(p.sinew_muscle.muscle_name for p in planes) == [
+        "fibularis_longus", "gastrocnemius_lateral", "gastrocnemius_medial", "soleus", "tibialis_anterior"]
     _shot("walk_1_classified.png", window, area, region)
 
     # The demo's muscles pass the check in the UI as headless (muscle and fat allowed).
