@@ -105,7 +105,7 @@ def _run_stages(session, base_dir, out, stage, log):
         mreport = model_session_muscles(session, volume, labels, base_dir, stage, folder=out)
         mreport["files"] = {k: final(v) for k, v in mreport["files"].items()}
         report["muscles"] = mreport
-        report["timings_s"]["muscles"] = sum(mreport["timings_s"].values())
+        report["timings_s"]["muscles"] = mreport["timings_s"]["total"]
         report["outputs"].update({f"muscles_{k}": v for k, v in mreport["files"].items()})
         log(f"sinew: modeled {len(mreport['muscles'])} muscles into {mreport['files'].get('vdb')}")
     return report, volume, tf_spec, labels

@@ -147,3 +147,11 @@ def test_fibularis_runs_lateral_along_the_fibula_behind_the_lateral_malleolus(de
     ankle = largest_bone(labels, bone, fl[-1][2] + 2.0)
     assert fl[-1][1] > ankle[1] + 15.0
     assert fl[-1][0] < axis(fibers, "soleus")[-1][0] - 15.0
+
+
+def test_the_report_times_the_modeling_stage_once(demo):
+    """report.json's muscles time is the stage's total, not its parts and total added up."""
+    _, report, *_ = demo
+    parts = report["muscles"]["timings_s"]
+    assert report["timings_s"]["muscles"] == parts["total"]
+    assert sum(v for k, v in parts.items() if k != "total") <= parts["total"] * 1.001
