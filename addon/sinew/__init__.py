@@ -54,6 +54,7 @@ from ._native import (  # noqa: E402,F401  (re-exported API)
     sample_plane,
     sample_ray,
     shrink_to_fit,
+    surface_normals,
     upsampled_space,
     voxelize_fibers,
     write_muscle_vdb,

@@ -152,17 +152,22 @@ def region_grid(region_id):
     return f"region_{region_id}"
 
 
-def write_region_masks_vdb(path, labels, region_ids, metadata):
+NORMAL_GRIDS = ("normal_x", "normal_y", "normal_z")
+
+
+def write_region_masks_vdb(path, labels, region_ids, metadata, normals=None):
     """One 0/1 grid per region (`region_<id>`) of a label volume, for renderers: a single
     id grid would be interpolated into the ids between two regions at every boundary.
     The ids themselves follow as the Int32 grid `label` (last, unclassified inactive), for the
-    muscle modeling that reads the classification back (``cached_volume(path, LABEL_GRID)``)."""
+    muscle modeling that reads the classification back (``cached_volume(path, LABEL_GRID)``).
+    normals: three volumes (surface_normals) written as the grids NORMAL_GRIDS, to shade by."""
     counts = np.bincount(np.clip(np.rint(labels.values), 0, 255).astype(np.uint8).ravel(), minlength=256)
     # A region without voxels gets no grid (its Attribute node reads 0, which is right).
     masks = [(region_grid(i), labels, 0.0, "mask", i) for i in region_ids if 0 <= i < 256 and counts[i]]
     if not masks:
         raise SinewError("the classification labeled no voxel")
-    _native.write_vdb(path, masks + [(LABEL_GRID, labels, 0.0, "label")], metadata)
+    extra = [(name, n, 0.0, "scalar") for name, n in zip(NORMAL_GRIDS, normals or ())]
+    _native.write_vdb(path, masks + extra + [(LABEL_GRID, labels, 0.0, "label")], metadata)
 
 
 @contextlib.contextmanager

@@ -269,6 +269,19 @@ void bind_modeling(py::module_& m) {
   m.def("region_context", &region_context, py::arg("labels"), py::arg("region_id"), py::arg("point"),
         py::arg("bone_id") = -1, py::arg("skin_id") = -1, py::arg("near_radius") = 0.0,
         py::call_guard<py::gil_scoped_release>());
+  m.def("surface_normals",
+        [](const Volume& labels, const std::vector<int>& region_ids, int radius) {
+          std::array<Volume, 3> n;
+          {
+            py::gil_scoped_release release;
+            n = surface_normals(labels, region_ids, radius);
+          }
+          return py::make_tuple(std::make_shared<Volume>(std::move(n[0])), std::make_shared<Volume>(std::move(n[1])),
+                                std::make_shared<Volume>(std::move(n[2])));
+        },
+        py::arg("labels"), py::arg("region_ids"), py::arg("radius") = 1,
+        "Outward unit normals (x, y, z volumes, world axes) of the surface of the regions' union, "
+        "from the gradient of its box-smoothed mask; 0 where it is flat.");
   m.def("sample_plane",
         [](const Volume& v, const SlicingPlane& p, const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
            std::array<int, 2> size, bool nearest, float outside) {

@@ -179,4 +179,75 @@ std::vector<float> sample_plane(const Volume& volume, const SlicingPlane& plane,
   return out;
 }
 
+namespace {
+
+// One pass of a box filter of 2r+1 voxels along `axis` (clamped at the edges), in place.
+void box_pass(std::vector<float>& v, const std::array<std::int64_t, 3>& dims, int axis, int r) {
+  const std::int64_t n = dims[axis];
+  const std::int64_t stride = axis == 0 ? 1 : axis == 1 ? dims[0] : dims[0] * dims[1];
+  const std::int64_t a = axis == 0 ? 1 : 0, b = axis == 2 ? 1 : 2;  // the other two axes
+  const std::int64_t na = dims[a == 0 ? 0 : 1], nb = dims[b];
+  const std::int64_t sa = a == 0 ? 1 : dims[0], sb = b == 1 ? dims[0] : dims[0] * dims[1];
+  tbb::parallel_for(std::int64_t(0), nb, [&](std::int64_t jb) {
+    std::vector<float> line(static_cast<std::size_t>(n)), prefix(static_cast<std::size_t>(n) + 1);
+    for (std::int64_t ja = 0; ja < na; ++ja) {
+      const std::int64_t base = ja * sa + jb * sb;
+      prefix[0] = 0.0f;
+      for (std::int64_t i = 0; i < n; ++i) prefix[i + 1] = prefix[i] + v[static_cast<std::size_t>(base + i * stride)];
+      for (std::int64_t i = 0; i < n; ++i) {
+        const std::int64_t lo = std::max<std::int64_t>(0, i - r), hi = std::min<std::int64_t>(n - 1, i + r);
+        line[i] = (prefix[hi + 1] - prefix[lo]) / static_cast<float>(hi - lo + 1);
+      }
+      for (std::int64_t i = 0; i < n; ++i) v[static_cast<std::size_t>(base + i * stride)] = line[i];
+    }
+  });
+}
+
+}  // namespace
+
+std::array<Volume, 3> surface_normals(const Volume& labels, const std::vector<int>& region_ids, int radius) {
+  if (radius < 0 || radius > 16)
+    throw Error("surface_normals: radius must be 0..16 voxels, got " + std::to_string(radius));
+  const auto& d = labels.dims;
+  std::vector<float> mask(labels.values.size());
+  tbb::parallel_for(std::size_t(0), mask.size(), [&](std::size_t i) {
+    const float id = labels.values[i];
+    mask[i] = std::any_of(region_ids.begin(), region_ids.end(), [&](int r) { return std::abs(id - r) < 0.5f; })
+                  ? 1.0f : 0.0f;
+  });
+  for (int axis = 0; axis < 3; ++axis)
+    if (d[axis] > 1) box_pass(mask, d, axis, radius);
+  // The index gradient g_i turns into the world gradient by the inverse transpose of the
+  // affine's linear part: g_w = A^-T g_i.
+  const Eigen::Matrix3d to_world = labels.index_to_world.block<3, 3>(0, 0).inverse().transpose();
+  const double flat = 1e-3 / std::max(1.0, labels.spacing().maxCoeff());
+  std::array<Volume, 3> out;
+  for (auto& o : out) {
+    o = Volume(d, 0.0f);
+    o.index_to_world = labels.index_to_world;
+    o.space = labels.space;
+    o.source = labels.source;
+  }
+  tbb::parallel_for(std::int64_t(0), d[2], [&](std::int64_t k) {
+    for (std::int64_t j = 0; j < d[1]; ++j)
+      for (std::int64_t i = 0; i < d[0]; ++i) {
+        auto diff = [&](std::int64_t di, std::int64_t dj, std::int64_t dk, std::int64_t n, std::int64_t c) {
+          const std::int64_t lo = std::max<std::int64_t>(0, c - 1), hi = std::min<std::int64_t>(n - 1, c + 1);
+          if (hi == lo) return 0.0;
+          const auto at = [&](std::int64_t t) {
+            return mask[labels.index(di ? t : i, dj ? t : j, dk ? t : k)];
+          };
+          return double(at(hi) - at(lo)) / double(hi - lo);
+        };
+        const Eigen::Vector3d g = to_world * Eigen::Vector3d(diff(1, 0, 0, d[0], i), diff(0, 1, 0, d[1], j),
+                                                             diff(0, 0, 1, d[2], k));
+        const double len = g.norm();
+        if (len <= flat) continue;
+        const std::size_t at = labels.index(i, j, k);
+        for (int c = 0; c < 3; ++c) out[c].values[at] = static_cast<float>(-g[c] / len);
+      }
+  });
+  return out;
+}
+
 }  // namespace sinew

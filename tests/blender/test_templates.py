@@ -143,15 +143,26 @@ def test_the_cutaway_removes_the_context_inside_its_box_only(phantom_scene, tmp_
     muscles = next(o for o in scene.objects if o.get("sinew_muscles"))
     assert materials.cutaway_of(muscles.active_material) is None  # the muscles are never cut
     scene.camera = applied["cameras"]["cutaway"]
-    background = np.array(scene.world.node_tree.nodes["Background"].inputs["Color"].default_value[:3])
     muscles.hide_render = True
-    ink = lambda px: np.abs(px - px[0, 0]).sum()  # noqa: E731 (the corner is background)
-    cut = ink(_render(scene, tmp_path / "cut.png"))
+    cut = _render(scene, tmp_path / "cut.png")
     materials.set_cutaway(context_mats, None)
     assert all(materials.cutaway_of(m) is None for m in context_mats)
-    whole = ink(_render(scene, tmp_path / "whole.png"))
-    assert cut < 0.9 * whole, (cut, whole)
-    assert background.max() < 0.3  # the cutaway's dark stage
+    whole = _render(scene, tmp_path / "whole.png")
+    # Where the camera sees through the box the image changes; elsewhere (rays that never
+    # enter the box) it is the same render, pixel for pixel.
+    from bpy_extras.object_utils import world_to_camera_view
+
+    h, w = cut.shape[:2]
+    corners = [world_to_camera_view(scene, scene.camera, cutter.matrix_world @ Vector(c))
+               for c in [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]]
+    x0, x1 = (int(f(c.x for c in corners) * w) for f in (min, max))
+    y0, y1 = (int((1 - f(c.y for c in corners)) * h) for f in (max, min))
+    inside = np.zeros((h, w), bool)
+    inside[max(y0, 0):max(y1, 0) + 1, max(x0, 0):max(x1, 0) + 1] = True
+    change = np.abs(cut - whole).sum(axis=2)
+    assert inside.any() and not inside.all()
+    assert (change[inside] > 0.05).mean() > 0.05, (change[inside] > 0.05).mean()
+    assert change[~inside].max() < 1e-3, change[~inside].max()
 
 
 def test_the_turntable_circles_the_subject_once_over_its_frames(phantom_scene):
@@ -194,9 +205,10 @@ def test_a_template_brings_its_key_light_and_the_fibers_keep_following_it(phanto
     assert bpy.data.objects[muscle_object.KEY_LIGHT] == light
     assert [o for o in bpy.data.objects if o.get("sinew_light") == "key"] == [light]
     muscles = next(o for o in scene.objects if o.get("sinew_muscles"))
-    targets = {v.targets[0].id for fc in muscles.active_material.node_tree.animation_data.drivers
-               for v in fc.driver.variables}
-    assert targets == {light}
+    context = next(o for o in scene.objects if o.get("sinew_context") and not o.get("sinew_skin_ghost"))
+    for mat in (muscles.active_material, context.active_material):  # the fibers and the solid bone's shading
+        targets = {v.targets[0].id for fc in mat.node_tree.animation_data.drivers for v in fc.driver.variables}
+        assert targets == {light}, mat.name
     after = light.matrix_world.to_3x3() @ Vector((0, 0, 1))
     expected = Vector((0.45, -0.55, 0.70)).normalized()  # build_templates: key from front-left-above
     assert after.angle(expected) < 1e-3, after
@@ -235,3 +247,37 @@ def test_each_template_renders_the_demo_headless(addon, tmp_path):
             assert (np.abs(px - px[0, 0]).sum(axis=2) > 0.1).mean() > 0.02, (name, role)
             red += _red(px).sum()
         assert red > 20, (name, red)
+
+
+def test_the_solid_bone_is_shaded_by_the_key_light(phantom_scene, tmp_path):
+    """The context's solid regions are lit over their surface normals: the phantom's bone
+    cylinder seen from the front is brighter on the side the key light shines from."""
+    from sinew.blender import muscle_object, templates
+
+    scene, ct = phantom_scene
+    applied = templates.apply_template(bpy.context, templates.template_path("atlas_plate"), [ct])
+    scene.camera = applied["cameras"]["front"]
+    for obj in scene.objects:
+        if obj.get("sinew_muscles") or obj.get("sinew_skin_ghost"):
+            obj.hide_render = True
+    light = bpy.data.objects[muscle_object.KEY_LIGHT]
+    lo, hi = templates.subject_bounds([ct])
+    centre = (lo + hi) / 2
+    from bpy_extras.object_utils import world_to_camera_view
+
+    axis_x = world_to_camera_view(scene, scene.camera, centre).x  # the bone's axis, in the image
+
+    def sides(towards):
+        light.matrix_world = Vector(towards).to_track_quat("Z", "Y").to_matrix().to_4x4()
+        px = _render(scene, tmp_path / f"bone_{towards[0]}.png", percent=30)
+        grey = px.mean(axis=2)
+        bone = np.abs(grey - grey[0, 0]) > 0.05
+        col = int(axis_x * px.shape[1])
+        left, right = grey[:, :col][bone[:, :col]], grey[:, col:][bone[:, col:]]
+        assert left.size > 20 and right.size > 20
+        return left.mean(), right.mean()
+
+    left, right = sides((1.0, 0.0, 0.0))  # from the patient's left: the image's right
+    assert right > left + 0.05, (left, right)
+    left, right = sides((-1.0, 0.0, 0.0))
+    assert left > right + 0.05, (left, right)

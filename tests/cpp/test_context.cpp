@@ -216,3 +216,44 @@ TEST(RegionContext, NearRadiusSizesThePlaneToThePartNearThePoint) {
   EXPECT_NEAR(deeper.plane.origin.y(), 26.0, 1e-9);
   EXPECT_THROW(region_context(v, kMuscle, point, -1, -1, -1.0), Error);
 }
+
+TEST(SurfaceNormals, PointOutOfASphereInWorldAxesAndVanishWhereTheMaskIsFlat) {
+  // A bone sphere of radius 12 mm beside a muscle ball (not asked for), anisotropic voxels and a
+  // flipped x axis: the normals are the world's, whatever the index axes.
+  Volume v({48, 40, 30}, 0.0f);
+  v.index_to_world = Eigen::Matrix4d::Identity();
+  v.index_to_world(0, 0) = -1.0;
+  v.index_to_world(2, 2) = 1.5;
+  const Eigen::Vector3d c = (v.index_to_world * Eigen::Vector4d(20, 20, 15, 1)).head<3>();
+  for (std::int64_t k = 0; k < 30; ++k)
+    for (std::int64_t j = 0; j < 40; ++j)
+      for (std::int64_t i = 0; i < 48; ++i) {
+        const Eigen::Vector3d p = (v.index_to_world * Eigen::Vector4d(double(i), double(j), double(k), 1)).head<3>();
+        if ((p - c).norm() <= 12.0) v.values[v.index(i, j, k)] = kBone;
+        else if ((p - c - Eigen::Vector3d(-22, 0, 0)).norm() <= 4.0) v.values[v.index(i, j, k)] = kMuscle;
+      }
+  const auto n = surface_normals(v, {kBone}, 1);
+  int surface = 0;
+  double alignment = 0.0;  // of the normals with the sphere's radial direction, summed
+  for (std::int64_t k = 1; k < 29; ++k)
+    for (std::int64_t j = 1; j < 39; ++j)
+      for (std::int64_t i = 1; i < 47; ++i) {
+        const std::size_t at = v.index(i, j, k);
+        const Eigen::Vector3d normal(n[0].values[at], n[1].values[at], n[2].values[at]);
+        const Eigen::Vector3d p = (v.index_to_world * Eigen::Vector4d(double(i), double(j), double(k), 1)).head<3>();
+        const double r = (p - c).norm();
+        if (r < 8.0 || r > 16.5) {
+          EXPECT_EQ(normal.norm(), 0.0) << "flat at r = " << r;  // deep inside, outside, the muscle ball
+          continue;
+        }
+        if (std::abs(r - 12.0) > 1.0) continue;
+        ++surface;
+        EXPECT_NEAR(normal.norm(), 1.0, 1e-5);
+        // Off by under 18 degrees at the voxel steps, and nearly radial on the whole.
+        EXPECT_GT(normal.dot((p - c) / r), 0.95) << "at r = " << r;
+        alignment += normal.dot((p - c) / r);
+      }
+  EXPECT_GT(surface, 500);
+  EXPECT_GT(alignment / surface, 0.99);
+  EXPECT_THROW(surface_normals(v, {kBone}, 17), Error);
+}

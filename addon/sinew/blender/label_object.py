@@ -7,10 +7,10 @@ import os
 
 import bpy
 
-from .. import io
+from .. import io, surface_normals
 from ..errors import REPORTED, SinewError
 from ..transfer import resolve_spec
-from . import caches, materials
+from . import caches, materials, muscle_object
 from .ct_object import MM_TO_M, mm_to_world
 
 
@@ -38,18 +38,30 @@ def _context_opacity(region):
     return CONTEXT_OPACITY[context_style(region)]
 
 
+def _solid_ids(regions):
+    return [r.region_id for r in regions if context_style(r) == "SOLID"]
+
+
 def _opacity_of(obj):
     return _context_opacity if obj.get("sinew_context") else _label_opacity
 
 
-def build_label_material(mat, regions, voxel_size, opacity=_label_opacity):
+# Lighting of the shaded (solid) regions: wrapped Lambert from the key light, so the side
+# facing away from it stays readable: AMBIENT + (1 - AMBIENT) * ((1 + N.L) / 2).
+AMBIENT = 0.3
+NORMAL_SMOOTHING = 2  # voxels: the box the normals are taken over (1 shows every voxel's step)
+
+
+def build_label_material(mat, regions, voxel_size, opacity=_label_opacity, shaded=(), light=None):
     """(Re)builds the node tree: per region, grid mask x density drives an emission in the
     region's colour and an absorption; all are added up. voxel_size: one voxel in Blender
-    units, which turns opacity per voxel (opacity(region)) into density."""
+    units, which turns opacity per voxel (opacity(region)) into density. The regions whose ids
+    are in `shaded` are lit by `light` over the normals grids (io.NORMAL_GRIDS)."""
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
     out = nodes.new("ShaderNodeOutputMaterial")
     out.location = (600, 0)
+    shade = _shade(nodes, links, light) if shaded and light is not None else None
     total = None
     for k, r in enumerate(regions):
         y = -220 * k
@@ -61,8 +73,17 @@ def build_label_material(mat, regions, voxel_size, opacity=_label_opacity):
         density["sinew_region"] = r.region_id  # holds the opacity
         density.location = (-400, y)
         emission = nodes.new("ShaderNodeEmission")
-        emission["sinew_region_colour"] = r.region_id
         emission.location = (-200, y)
+        if shade is not None and r.region_id in shaded:
+            lit = nodes.new("ShaderNodeMixRGB")
+            lit.blend_type = "MULTIPLY"
+            lit.inputs["Fac"].default_value = 1.0
+            lit.location = (-400, y + 60)
+            lit["sinew_region_colour"] = r.region_id
+            links.new(shade, lit.inputs["Color2"])
+            links.new(lit.outputs["Color"], emission.inputs["Color"])
+        else:
+            emission["sinew_region_colour"] = r.region_id
         absorption = nodes.new("ShaderNodeVolumeAbsorption")
         absorption.inputs["Color"].default_value = (0, 0, 0, 1)
         absorption.location = (-200, y - 100)
@@ -86,13 +107,43 @@ def build_label_material(mat, regions, voxel_size, opacity=_label_opacity):
     set_label_colours(mat, regions, voxel_size, opacity)
 
 
+def _shade(nodes, links, light):
+    """The wrapped Lambert term of the key light over the normals grids: an output socket."""
+    def node(kind, x, **props):
+        n = nodes.new(kind)
+        n.location = (x, 400)
+        for k, v in props.items():
+            setattr(n, k, v)
+        return n
+
+    axes = [node("ShaderNodeAttribute", -1400, attribute_name=name) for name in io.NORMAL_GRIDS]
+    combine = node("ShaderNodeCombineXYZ", -1200)
+    to_world = node("ShaderNodeVectorTransform", -1050, vector_type="VECTOR", convert_from="OBJECT",
+                    convert_to="WORLD")
+    unit = node("ShaderNodeVectorMath", -900, operation="NORMALIZE")
+    dot = node("ShaderNodeVectorMath", -750, operation="DOT_PRODUCT")
+    muscle_object.drive_light_direction(dot.inputs[1], light)
+    wrap = node("ShaderNodeMapRange", -600)  # N.L from -1..1 to AMBIENT..1
+    wrap.inputs["From Min"].default_value, wrap.inputs["From Max"].default_value = -1.0, 1.0
+    wrap.inputs["To Min"].default_value, wrap.inputs["To Max"].default_value = AMBIENT, 1.0
+    for k, a in enumerate(axes):
+        a.location.y -= 150 * k
+        links.new(a.outputs["Fac"], combine.inputs[k])
+    links.new(combine.outputs[0], to_world.inputs["Vector"])
+    links.new(to_world.outputs["Vector"], unit.inputs[0])
+    links.new(unit.outputs["Vector"], dot.inputs[0])
+    links.new(dot.outputs["Value"], wrap.inputs["Value"])
+    return wrap.outputs["Result"]
+
+
 def set_label_colours(mat, regions, voxel_size, opacity=_label_opacity):
     by_id = {r.region_id: r for r in regions}
     for n in mat.node_tree.nodes:
         if "sinew_region" in n and n["sinew_region"] in by_id:
             n.inputs[1].default_value = materials.density(opacity(by_id[n["sinew_region"]]), voxel_size)
         if "sinew_region_colour" in n and n["sinew_region_colour"] in by_id:
-            n.inputs["Color"].default_value = (*by_id[n["sinew_region_colour"]].color, 1.0)
+            colour = n.inputs["Color"] if "Color" in n.inputs else n.inputs["Color1"]
+            colour.default_value = (*by_id[n["sinew_region_colour"]].color, 1.0)
 
 
 def update_label_colours(scene):
@@ -106,7 +157,9 @@ def update_label_colours(scene):
         mat = obj.active_material
         if mat is None:
             continue
-        if set(_region_nodes(mat)) != {r.region_id for r in regions}:
+        if obj.get("sinew_context") and list(obj.get("sinew_solid", [])) != _solid_ids(regions):
+            show_context(bpy.context, scene.objects[obj["sinew_context"]])  # other surfaces to shade
+        elif set(_region_nodes(mat)) != {r.region_id for r in regions}:
             cutter = materials.cutaway_of(mat)
             build_label_material(mat, regions, obj["sinew_voxel_size"], _opacity_of(obj))
             materials.set_cutaway([mat], cutter)
@@ -177,10 +230,19 @@ def show_context(context, ct_obj):
             mat, _, _ = materials.node_material(f"{ct_obj.name} context")
             obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} context", "sinew_context", mat)
             obj["sinew_voxel_size"] = labels["sinew_voxel_size"]
-        obj.data.filepath = labels.data.filepath
-        obj.data.grids.load()
-        build_label_material(obj.active_material, list(scene.sinew.regions), obj["sinew_voxel_size"],
-                             _context_opacity)
+        # Its own cache: the region masks again, and the normals of the solid regions' surface.
+        regions = list(scene.sinew.regions)
+        solid = _solid_ids(regions)
+        ids = label_volume(scene, ct_obj)
+        path = os.path.join(caches.cache_dir(), f"{ct_obj.name}_context.vdb")
+        io.write_region_masks_vdb(path, ids, [r.region_id for r in regions], {"generator": "sinew"},
+                                  list(surface_normals(ids, solid, NORMAL_SMOOTHING)) if solid else None)
+        caches.load_grids(obj.data, path)
+        cutter = materials.cutaway_of(obj.active_material)
+        build_label_material(obj.active_material, regions, obj["sinew_voxel_size"], _context_opacity, solid,
+                             muscle_object.key_light(scene))
+        materials.set_cutaway([obj.active_material], cutter)
+        obj["sinew_solid"] = solid
     if scene.sinew.display != "CONTEXT":  # its update shows the context (and calls this again)
         scene.sinew.display = "CONTEXT"
 

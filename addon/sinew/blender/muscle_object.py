@@ -20,7 +20,7 @@ MUSCLE_RED = (*exports.MUSCLE_RED, 1.0)
 TENDON_WHITE = (*exports.TENDON_WHITE, 1.0)
 KEY_LIGHT = "Sinew key light"
 KEY_LIGHT_FROM = (0.45, -0.55, 0.70)  # where a new key light shines from: front-left-above, world axes
-OPACITY = 0.35  # per output voxel at full fiber weight
+OPACITY = 0.5  # per output voxel at full fiber weight
 TONE_DEPTH = 0.8  # how much darker a fiber of tone 0 is than one of tone 1
 
 
@@ -65,7 +65,7 @@ def key_light(scene):
     return obj
 
 
-def _drive_light_direction(socket, light):
+def drive_light_direction(socket, light):
     """socket (a vector input) = the direction towards `light` in world axes, its +Z axis:
     one driver per component reading its world matrix (averaged single variables: no Python,
     so background renders evaluate them). A data path indexes the matrix as stored, column
@@ -100,7 +100,7 @@ def _material(name, voxel_size, light):
                     convert_to="WORLD")
     unit = node("ShaderNodeVectorMath", -820, -250, operation="NORMALIZE")
     dot = node("ShaderNodeVectorMath", -700, -250, operation="DOT_PRODUCT")
-    _drive_light_direction(dot.inputs[1], light)
+    drive_light_direction(dot.inputs[1], light)
     sq = node("ShaderNodeMath", -520, -250, operation="MULTIPLY")
     one_minus = node("ShaderNodeMath", -360, -250, operation="SUBTRACT", use_clamp=True)
     one_minus.inputs[0].default_value = 1.0

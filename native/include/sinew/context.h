@@ -45,4 +45,11 @@ RegionContext region_context(const Volume& labels, int region_id, const Eigen::V
 std::vector<float> sample_plane(const Volume& volume, const SlicingPlane& plane, const Eigen::Vector2d& lo,
                                 const Eigen::Vector2d& hi, int width, int height, bool nearest, float outside);
 
+// Outward unit normals of the surface of the regions `region_ids` (their union), to shade
+// them in a render (a volume has no surface normal of its own): minus the gradient of the
+// union's 0/1 mask smoothed by a box of 2 * radius + 1 voxels along each axis, in the world
+// axes of the labels' affine, normalised; 0 where the smoothed mask is flat (deep inside,
+// outside). Returns the x, y and z components as volumes in the labels' geometry.
+std::array<Volume, 3> surface_normals(const Volume& labels, const std::vector<int>& region_ids, int radius = 1);
+
 }  // namespace sinew
