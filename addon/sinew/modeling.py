@@ -299,7 +299,12 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, f
     bundles = []
     t0 = time.perf_counter()
     for index, entry in enumerate(entries):
-        _, fibers, item = _model_entry(entry, index, ct_volume, label_volume, regions)
+        try:
+            _, fibers, item = _model_entry(entry, index, ct_volume, label_volume, regions)
+        except CollisionError as e:  # what the session can say instead (the UI offers its own)
+            raise CollisionError(f'{e}; in muscles[{index}], "on_collision": "shrink" builds it narrower to fit, '
+                                 f'"report" builds it as drawn, or name the region in "allowed_regions"',
+                                 e.spec, e.check) from None
         if fibers.name in names:
             raise SinewError(f"muscles[{index}]: the name '{fibers.name}' is used twice")
         names.add(fibers.name)

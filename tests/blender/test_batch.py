@@ -82,6 +82,7 @@ def test_batch_refuses_a_muscle_that_leaves_its_region_unless_the_session_says(s
     session.write_text(json.dumps(doc))
     r = run_batch(session)
     assert r.returncode == 2 and "leaves its allowed regions" in r.stderr and "bone" in r.stderr, r.stderr
+    assert '"on_collision": "shrink"' in r.stderr, r.stderr  # it says how the session can go on
     assert not (tmp_path / "out" / "render_muscles.png").exists()
     doc["muscles"][0]["on_collision"] = "shrink"
     session.write_text(json.dumps(doc))
