@@ -9,7 +9,6 @@ function that shows its tissue, classified once (warm: the CT read and cached, t
 loaded). Then each repetition times `sinew.add_mark` (one more muscle mark) followed by
 `sinew.classify`, and takes the mark back untimed so every repetition classifies the same
 marks. Target (issue 5): <= 2 s. Prints the median and writes the figures as JSON."""
-import argparse
 import json
 import os
 import platform
@@ -111,21 +110,7 @@ def inside_blender(args):
         json.dump(out, f, indent=2)
 
 
-def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", required=True, help="JSON file for the figures")
-    p.add_argument("--reps", type=int, default=7)
-    p.add_argument("--blender", default=os.environ.get("BLENDER", "blender"))
-    p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
-    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
-    args = p.parse_args(argv)
-    if args.inside:
-        inside_blender(args)
-        sys.stdout.flush()
-        os._exit(0)
-    from _in_blender import run_inside  # here, not at the top: Blender runs this file without its folder on sys.path
-
-    res = run_inside(__file__, args.blender, ["--reps", str(args.reps)], args.out)
+def summarise(res):
     s = res["median_stages_s"]
     print(f"bench_click: add a mark + re-classify the demo CT {tuple(res['dims'])} in Blender "
           f"{res['blender']}: median {res['median_total_s']:.2f} s over {res['repetitions']} "
@@ -138,5 +123,9 @@ def main():
           f"[{res['cpus']} CPUs]")
 
 
+
 if __name__ == "__main__":
-    main()
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # Blender runs this file without its folder
+    from _in_blender import bench_main
+
+    bench_main(__file__, __doc__, inside_blender, summarise, reps=7)

@@ -8,7 +8,6 @@ template applied around the CT. Times `--reps` preview renders (960x540, the tem
 preview samples) through the back camera, then one final render (1920x1080, final samples)
 through each of the front, back and side cameras. Targets (issue 13): preview <= 30 s,
 final <= 5 min. Prints the medians and writes the figures (with the render settings) as JSON."""
-import argparse
 import json
 import os
 import platform
@@ -64,21 +63,7 @@ def inside_blender(args):
         json.dump(result, f, indent=2)
 
 
-def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", required=True, help="JSON file for the figures")
-    p.add_argument("--reps", type=int, default=3)
-    p.add_argument("--blender", default=os.environ.get("BLENDER", "blender"))
-    p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
-    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
-    args = p.parse_args(argv)
-    if args.inside:
-        inside_blender(args)
-        sys.stdout.flush()
-        os._exit(0)
-    from _in_blender import run_inside  # here, not at the top: Blender runs this file without its folder on sys.path
-
-    res = run_inside(__file__, args.blender, ["--reps", str(args.reps)], args.out)
+def summarise(res):
     for q in ("preview", "final"):
         r = res[q]
         each = ", ".join(f"{t['camera']} {t['s']:.1f}" for t in r["renders"])
@@ -86,5 +71,9 @@ def main():
               f"{r['volume_step_rate']}: median {r['median_s']:.1f} s over {len(r['renders'])} ({each}) "
               f"target <= {r['target_s']:.0f} s: {'met' if r['meets_target'] else 'NOT met'} [{res['cpus']} CPUs]")
 
+
 if __name__ == "__main__":
-    main()
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # Blender runs this file without its folder
+    from _in_blender import bench_main
+
+    bench_main(__file__, __doc__, inside_blender, summarise, reps=3)

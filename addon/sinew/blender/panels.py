@@ -86,7 +86,9 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         if 0 <= s.active_region_index < len(s.regions):
             region = s.regions[s.active_region_index]
             layout.prop(region, "opacity", slider=True, text=f"{region.name} opacity")
-            layout.prop(region, "context_style", text="In context")
+            row = layout.row()
+            row.label(text="In context:")
+            row.prop(region, "context_style", text="")
         layout.operator("sinew.mark_points", icon="RESTRICT_SELECT_OFF")
         row = layout.row(align=True)
         row.operator("sinew.remove_last_mark", icon="BACK", text="Undo mark")
