@@ -102,13 +102,19 @@ def test_a_session_renders_a_turntable_frame_by_frame(small_ct, tmp_path):
     ({"template": "mine.blend"}, "mine.blend: no such template file"),
     ({"template": "atlas_plate", "cameras": ["top"]}, "no camera 'top'"),
     ({"cameras": ["front"]}, "output.render.cameras"),
+    ({"template": "junk.blend"}, "junk.blend: cannot read it as a .blend file"),
+    ({"template": "plain.blend"}, "plain.blend: not a Sinew template"),
 ])
 def test_a_session_naming_a_template_or_camera_that_is_not_there_exits_2(small_ct, tmp_path, doc, message):
+    """Refused before anything runs: no CT written, no classification."""
+    (tmp_path / "junk.blend").write_bytes(b"BLENDER-v304" + bytes(range(256)) * 8)
+    bpy.data.libraries.write(str(tmp_path / "plain.blend"), set())  # a .blend with nothing in it
     session = tmp_path / "s.json"
     session.write_text(json.dumps(labeled_muscle_session(small_ct, 125.5, 128.5, output={
         "dir": "out", "render": {"size": [8, 8], "samples": 1, "quality": "preview", **doc}})))
     r = run_batch(session)
     assert r.returncode == 2 and message in r.stderr, r.stderr[-2000:]
+    assert not (tmp_path / "out" / "ct.vdb").exists()
 
 
 @pytest.fixture
@@ -217,9 +223,12 @@ def test_a_template_brings_its_key_light_and_the_fibers_keep_following_it(phanto
     mat = muscles.active_material.evaluated_get(bpy.context.evaluated_depsgraph_get())
     dot = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeVectorMath" and n.operation == "DOT_PRODUCT")
     assert Vector(dot.inputs[1].default_value).angle(expected) < 1e-3, dot.inputs[1].default_value[:]
-    # Applied again (another template), the key light stays the same object.
+    # Applied again (another template), the key light stays the same object, and nothing of
+    # the first template is left.
     templates.apply_template(bpy.context, templates.template_path("turntable"), [ct])
     assert bpy.data.objects[muscle_object.KEY_LIGHT] == light and light.name in scene.objects
+    assert [json.loads(c[templates.TAG])["name"] for c in bpy.data.collections if c.get(templates.TAG)] == ["turntable"]
+    assert {o["sinew_camera"] for o in scene.objects if o.get("sinew_camera")} == {"orbit"}
 
 
 def test_each_template_renders_the_demo_headless(addon, tmp_path):

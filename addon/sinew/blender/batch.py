@@ -18,8 +18,7 @@ def run(session_path, log=print):
     session, base = load_session(session_path)
     out = output_dir(session, base)
     settings = session.get("output", {}).get("render", {})
-    # A template file that is not there is found before anything runs.
-    template = templates.template_path(settings["template"], base) if "template" in settings else None
+    template = _check_template(settings, base) if "template" in settings else None
     report, volume, tf_spec, labels = run_session(session, base, log=log)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -80,18 +79,23 @@ def run(session_path, log=print):
     return report
 
 
+def _check_template(settings, base):
+    """The session's template file, found and its cameras checked before anything runs."""
+    path = templates.template_path(settings["template"], base)
+    roles = templates.template_settings(path)["cameras"]
+    unknown = [r for r in settings.get("cameras", []) if r not in roles]
+    if unknown:
+        raise SinewError(f"output.render.cameras: {path} has no camera {unknown[0]!r} (its cameras: {', '.join(roles)})")
+    return path
+
+
 def render_template(context, path, settings, ct_obj, render_png):
     """The muscles in their context through the template's cameras (the session's `cameras`,
     default all): render_<camera>.png, or render_<camera>_<frame>.png over `frames`."""
     applied = templates.apply_template(context, path, [ct_obj], settings.get("quality", "final"),
                                        settings.get("frames"))
     scene = context.scene
-    roles = settings.get("cameras") or list(applied["cameras"])
-    unknown = [r for r in roles if r not in applied["cameras"]]
-    if unknown:
-        raise SinewError(f"output.render.cameras: {path} has no camera {unknown[0]!r} "
-                         f"(its cameras: {', '.join(applied['cameras'])})")
-    for role in roles:
+    for role in settings.get("cameras") or list(applied["cameras"]):
         scene.camera = applied["cameras"][role]
         if scene.frame_end == 1:
             render_png(f"render_{role}.png", role)

@@ -3,6 +3,7 @@ region list. Each region is its own 0/1 grid so rendering never blends two regio
 The context Volume object shows the same grids as an illustration's context (the paper's
 Figures 8-10): each region hidden, ghosted or solid (its context style), in its colour."""
 
+import json
 import os
 
 import bpy
@@ -21,7 +22,9 @@ def _region_nodes(mat):
 # Opacity per voxel of each context style: a ghost lets what it wraps show through (a skin
 # shell a few voxels thick dims it by a tenth), a solid hides what lies behind it.
 CONTEXT_OPACITY = {"HIDDEN": 0.0, "GHOST": 0.03, "SOLID": 0.9}
-CONTEXT_BY_NAME = {"skin": "GHOST", "bone": "SOLID"}  # AUTO: every other region is hidden
+# AUTO: bone solid, every other region hidden (the skin's ghost is the CT's own, _skin_ghost: the
+# classification's skin is a shell too thin and patchy to ghost).
+CONTEXT_BY_NAME = {"bone": "SOLID"}
 
 
 def context_style(region):
@@ -38,12 +41,10 @@ def _context_opacity(region):
     return CONTEXT_OPACITY[context_style(region)]
 
 
-def _solid_ids(regions):
-    return [r.region_id for r in regions if context_style(r) == "SOLID"]
-
-
-def _opacity_of(obj):
-    return _context_opacity if obj.get("sinew_context") else _label_opacity
+def _context_styles(regions):
+    """What the context object's cache and shading depend on: [[region id, style], ...] of the
+    regions it shows."""
+    return [[r.region_id, context_style(r)] for r in regions if context_style(r) != "HIDDEN"]
 
 
 # Lighting of the shaded (solid) regions: wrapped Lambert from the key light, so the side
@@ -148,23 +149,21 @@ def set_label_colours(mat, regions, voxel_size, opacity=_label_opacity):
 
 def update_label_colours(scene):
     """Re-colours every label and context object from the region list (no re-classification);
-    a region list that changed shape rebuilds the material (keeping a cutaway)."""
+    a region list that changed shape rebuilds the material, and the context's cache too when
+    the regions it shows changed."""
     regions = list(scene.sinew.regions)
     for obj in scene.objects:
-        if obj.type != "VOLUME" or obj.get("sinew_skin_ghost") or not (obj.get("sinew_labels")
-                                                                     or obj.get("sinew_context")):
-            continue
+        context = obj.get("sinew_context") and not obj.get("sinew_skin_ghost")
         mat = obj.active_material
-        if mat is None:
+        if obj.type != "VOLUME" or mat is None or not (context or obj.get("sinew_labels")):
             continue
-        if obj.get("sinew_context") and list(obj.get("sinew_solid", [])) != _solid_ids(regions):
-            show_context(bpy.context, scene.objects[obj["sinew_context"]])  # other surfaces to shade
-        elif set(_region_nodes(mat)) != {r.region_id for r in regions}:
-            cutter = materials.cutaway_of(mat)
-            build_label_material(mat, regions, obj["sinew_voxel_size"], _opacity_of(obj))
-            materials.set_cutaway([mat], cutter)
+        reshaped = set(_region_nodes(mat)) != {r.region_id for r in regions}
+        if context and (reshaped or json.loads(obj.get("sinew_context_styles", "null")) != _context_styles(regions)):
+            show_context(bpy.context, scene.objects[obj["sinew_context"]])  # other grids and surfaces
+        elif reshaped:
+            build_label_material(mat, regions, obj["sinew_voxel_size"])
         else:
-            set_label_colours(mat, regions, obj["sinew_voxel_size"], _opacity_of(obj))
+            set_label_colours(mat, regions, obj["sinew_voxel_size"], _context_opacity if context else _label_opacity)
 
 
 def find_labels(scene, ct_obj):
@@ -213,38 +212,46 @@ def show_labels(context, ct_obj, label_volume, region_names):
         obj["sinew_voxel_size"] = min(ct_obj.sinew_ct.spacing) * MM_TO_M
     caches.load_grids(obj.data, path)
     build_label_material(obj.active_material, regions, obj["sinew_voxel_size"])
+    if find_context(scene, ct_obj) is not None:  # the context shows this classification too
+        show_context(context, ct_obj)
     return obj
+
+
+def find_context(scene, ct_obj):
+    """The context object of the CT's regions (not its skin ghost), or None."""
+    return next((o for o in scene.objects if o.get("sinew_context") == ct_obj.name and not o.get("sinew_skin_ghost")),
+                None)
 
 
 def show_context(context, ct_obj):
     """The CT as the muscles' context: its skin a ghost (the CT under the ct_skin_ghost
-    transfer function) and, once classified, its regions each in its context style
-    (context_style). The scene then shows the context (the Classify panel's Show: Context)."""
+    transfer function) and, once classified, the regions its context styles show
+    (context_style), the solid ones lit by the key light over their surface normals. Shown
+    while the Classify panel's Show is Context."""
     scene = context.scene
     _skin_ghost(scene, ct_obj)
     labels = find_labels(scene, ct_obj)
-    if labels is not None:
-        obj = next((o for o in scene.objects if o.get("sinew_context") == ct_obj.name and o.get("sinew_voxel_size")),
-                   None)
-        if obj is None:
-            mat, _, _ = materials.node_material(f"{ct_obj.name} context")
-            obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} context", "sinew_context", mat)
-            obj["sinew_voxel_size"] = labels["sinew_voxel_size"]
-        # Its own cache: the region masks again, and the normals of the solid regions' surface.
-        regions = list(scene.sinew.regions)
-        solid = _solid_ids(regions)
-        ids = label_volume(scene, ct_obj)
-        path = os.path.join(caches.cache_dir(), f"{ct_obj.name}_context.vdb")
-        io.write_region_masks_vdb(path, ids, [r.region_id for r in regions], {"generator": "sinew"},
-                                  list(surface_normals(ids, solid, NORMAL_SMOOTHING)) if solid else None)
-        caches.load_grids(obj.data, path)
-        cutter = materials.cutaway_of(obj.active_material)
-        build_label_material(obj.active_material, regions, obj["sinew_voxel_size"], _context_opacity, solid,
-                             muscle_object.key_light(scene))
-        materials.set_cutaway([obj.active_material], cutter)
-        obj["sinew_solid"] = solid
-    if scene.sinew.display != "CONTEXT":  # its update shows the context (and calls this again)
-        scene.sinew.display = "CONTEXT"
+    if labels is None:
+        return
+    obj = find_context(scene, ct_obj)
+    if obj is None:
+        mat, _, _ = materials.node_material(f"{ct_obj.name} context")
+        obj = _volume_beside(scene, ct_obj, f"{ct_obj.name} context", "sinew_context", mat)
+        obj["sinew_voxel_size"] = labels["sinew_voxel_size"]
+    # Its own cache: the masks of the regions it shows, and the normals of the solid ones' surface.
+    regions = list(scene.sinew.regions)
+    styles = _context_styles(regions)
+    solid = [i for i, style in styles if style == "SOLID"]
+    ids = label_volume(scene, ct_obj)
+    path = os.path.join(caches.cache_dir(), f"{ct_obj.name}_context.vdb")
+    io.write_region_masks_vdb(path, ids, [i for i, _ in styles], {"generator": "sinew"},
+                              list(surface_normals(ids, solid, NORMAL_SMOOTHING)) if solid else None)
+    caches.load_grids(obj.data, path)
+    mat = obj.active_material
+    cutter = materials.cutaway_of(mat)
+    build_label_material(mat, regions, obj["sinew_voxel_size"], _context_opacity, solid, muscle_object.key_light(scene))
+    materials.set_cutaway([mat], cutter)
+    obj["sinew_context_styles"] = json.dumps(styles)
 
 
 def _skin_ghost(scene, ct_obj):

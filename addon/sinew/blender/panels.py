@@ -239,7 +239,6 @@ class SINEW_MT_view3d(bpy.types.Menu):
         layout.operator("sinew.clone_muscle")
         layout.operator("sinew.delete_muscle")
         layout.separator()
-        layout.separator()
         layout.operator("sinew.apply_template", icon="SCENE")
         layout.operator("sinew.select_key_light", icon="LIGHT_SUN")
         layout.separator()

@@ -101,9 +101,9 @@ def template_items(self, context):
 
 
 def _display_changed(scene):
-    if scene.sinew.display == "CONTEXT":
+    if scene.sinew.display == "CONTEXT":  # made on first showing, kept up to date by the region list
         for obj in scene.objects:
-            if obj.type == "VOLUME" and obj.sinew_ct.is_ct:
+            if obj.type == "VOLUME" and obj.sinew_ct.is_ct and label_object.find_context(scene, obj) is None:
                 label_object.show_context(bpy.context, obj)
     regions.apply_display(scene)
 
@@ -122,7 +122,7 @@ class SinewRegion(bpy.types.PropertyGroup):
     context_style: bpy.props.EnumProperty(
         name="Context", default="AUTO", update=_recolour,
         description="How the region shows around the muscles (Show: Context, and the render templates)", items=[
-            ("AUTO", "Auto", "Ghosted for skin, solid for bone, hidden otherwise"),
+            ("AUTO", "Auto", "Solid for bone, hidden otherwise (the skin's ghost is the CT's own)"),
             ("HIDDEN", "Hidden", "Not shown"),
             ("GHOST", "Ghosted", "Faint: what it wraps shows through"),
             ("SOLID", "Solid", "Opaque: it hides what lies behind it")])

@@ -92,18 +92,13 @@ def setup_cycles(scene, size, samples):
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGB"
     scene.view_settings.view_transform = "Standard"
-    if scene.world is None:  # a template brings its own
-        dark_world(scene)
-
-
-def dark_world(scene):
-    """A near-black background, the CT renders'."""
-    scene.world = bpy.data.worlds.new("Sinew World")
-    scene.world.use_nodes = True
-    bg = scene.world.node_tree.nodes.get("Background")
-    if bg is not None:
-        bg.inputs["Color"].default_value = (0.02, 0.02, 0.025, 1)
-        bg.inputs["Strength"].default_value = 1.0
+    if scene.world is None:  # a near-black background (a template brings its own world)
+        scene.world = bpy.data.worlds.new("Sinew World")
+        scene.world.use_nodes = True
+        bg = scene.world.node_tree.nodes.get("Background")
+        if bg is not None:
+            bg.inputs["Color"].default_value = (0.02, 0.02, 0.025, 1)
+            bg.inputs["Strength"].default_value = 1.0
 
 
 def render_to(scene, path):

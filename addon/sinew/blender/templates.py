@@ -34,27 +34,59 @@ def template_path(name, base="."):
 
 
 def _load_collection(path):
-    with bpy.data.libraries.load(path, link=False) as (src, dst):
-        if COLLECTION not in src.collections:
-            raise SinewError(f"{path}: not a Sinew template (it has no collection {COLLECTION!r})")
-        dst.collections = [COLLECTION]
-        dst.worlds = list(src.worlds)
+    """Appends the template's collection (not yet in the scene): (collection, its settings,
+    its worlds by name). A file that is not a Sinew template, or whose settings name cameras
+    it lacks, is refused with nothing left behind."""
+    try:
+        with bpy.data.libraries.load(path, link=False) as (src, dst):
+            if COLLECTION not in src.collections:
+                raise SinewError(f"{path}: not a Sinew template (it has no collection {COLLECTION!r})")
+            dst.collections = [COLLECTION]
+            dst.worlds = list(src.worlds)
+    except OSError as e:
+        raise SinewError(f"{path}: cannot read it as a .blend file ({e})") from None
     coll = dst.collections[0]
+    roles = {o.get("sinew_camera") for o in coll.all_objects if o.type == "CAMERA"}
     try:
         settings = json.loads(coll[TAG])
-    except (KeyError, ValueError) as e:
-        raise SinewError(f"{path}: its template settings are missing or not JSON ({e})") from None
-    worlds = {w.name: w for w in dst.worlds if w is not None}
-    return coll, settings, worlds
+        for q in TEMPLATE_QUALITIES:
+            settings[q]["size"], settings[q]["samples"], settings["name"]  # noqa: B018 (all needed)
+        missing = [c for c in settings["cameras"] if c not in roles]
+        if missing:
+            raise SinewError(f"{path}: the template names cameras it does not have: {', '.join(missing)}")
+    except (KeyError, TypeError, ValueError) as e:
+        _discard(coll)
+        raise SinewError(f"{path}: its template settings are missing or malformed ({e})") from None
+    except SinewError:
+        _discard(coll)
+        raise
+    return coll, settings, {w.name: w for w in dst.worlds if w is not None}
+
+
+def _discard(coll):
+    for obj in list(coll.all_objects):
+        bpy.data.objects.remove(obj)
+    bpy.data.collections.remove(coll)
+
+
+def template_settings(path):
+    """The settings a template file holds (its cameras, qualities, frames), read without
+    changing the scene: a session's choices are checked against them before anything runs."""
+    coll, settings, _ = _load_collection(path)
+    _discard(coll)
+    return settings
 
 
 def remove_applied(scene):
     """Removes what an earlier template brought, except the key light (muscle materials drive
-    from it)."""
-    for obj in [o for o in scene.objects if o.get(TAG) and o.name != muscle_object.KEY_LIGHT]:
-        bpy.data.objects.remove(obj)
-    for coll in [c for c in bpy.data.collections if c.get(TAG) and not c.objects]:
-        bpy.data.collections.remove(coll)
+    from it), which moves to the scene's own collection until the next template takes it."""
+    light = bpy.data.objects.get(muscle_object.KEY_LIGHT)
+    for coll in [c for c in bpy.data.collections if c.get(TAG)]:
+        if light is not None and light.name in coll.objects:
+            if light.name not in scene.collection.objects:
+                scene.collection.objects.link(light)
+            coll.objects.unlink(light)
+        _discard(coll)
 
 
 def subject_bounds(objects):
@@ -98,7 +130,7 @@ def apply_template(context, path, subject, quality="preview", frames=None):
         if cam.data.type == "ORTHO":
             cam.data.ortho_scale = _ortho_fit(cam, lo, hi, settings[quality]["size"])
     _take_key_light(scene, coll)
-    objects = list(coll.all_objects)
+    objects = list(coll.all_objects)  # the template's own key light may be gone
     if settings.get("world") in worlds:
         scene.world = worlds[settings["world"]]
     set_quality(scene, settings, quality)
@@ -109,10 +141,8 @@ def apply_template(context, path, subject, quality="preview", frames=None):
     ct = next((o for o in subject if o.sinew_ct.is_ct), None)
     if settings.get("context") and ct is not None:
         label_object.show_context(context, ct)
+        scene.sinew.display = "CONTEXT"
     materials.set_cutaway(_context_materials(scene), cutter)
-    missing = [c for c in settings["cameras"] if c not in cameras]
-    if missing:
-        raise SinewError(f"{path}: the template names cameras it does not have: {', '.join(missing)}")
     scene.camera = cameras[settings["cameras"][0]]
     settings["cameras"] = {role: cameras[role] for role in settings["cameras"]}
     return settings
@@ -156,7 +186,6 @@ def set_quality(scene, settings, quality):
     q = settings[quality]
     render.setup_cycles(scene, q["size"], q["samples"])
     scene.cycles.volume_step_rate = q.get("volume_step_rate", scene.cycles.volume_step_rate)
-    scene["sinew_template_quality"] = quality
 
 
 def _set_frames(scene, objects, frames):
