@@ -197,7 +197,9 @@ class SINEW_PT_render(SidebarPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.prop(s, "render_template", text="")
         row.prop(s, "render_quality", text="")
-        op = layout.operator("sinew.apply_template", icon="SCENE")
+        row = layout.row()
+        row.operator_context = "EXEC_DEFAULT"  # chosen above: no dialog (F3 asks)
+        op = row.operator("sinew.apply_template", icon="SCENE")
         op.template, op.quality = s.render_template, s.render_quality
         cameras = sorted((o for o in context.scene.objects if o.get("sinew_camera")), key=lambda o: o.name)
         if cameras:
@@ -207,8 +209,8 @@ class SINEW_PT_render(SidebarPanel, bpy.types.Panel):
                 row.operator("sinew.template_camera", text=role, icon="VIEW_CAMERA",
                              depress=context.scene.camera == cam).role = role
         layout.operator("sinew.select_key_light", icon="LIGHT_SUN")
-        if context.scene.frame_end > 1:
-            layout.label(text=f"Turntable: Render Animation, {context.scene.frame_end} frames", icon="RENDER_ANIMATION")
+        if any(o.get("sinew_turntable") for o in context.scene.objects):
+            layout.label(text=f"{context.scene.frame_end} frames: Ctrl F12", icon="RENDER_ANIMATION")
 
 
 class SINEW_MT_view3d(bpy.types.Menu):
