@@ -7,7 +7,7 @@ import bpy
 
 from . import collisions, materials
 from .properties import CLASSIFICATION_KEYS, MUSCLE_KEYS
-from .scene_queries import active_ct, active_slicing_plane, find_ct
+from .scene_queries import active_slicing_plane, find_ct
 
 
 class SidebarPanel:
@@ -25,9 +25,9 @@ class SINEW_PT_volume(SidebarPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.operator("sinew.import_ct", icon="IMPORT")
-        obj = active_ct(context)
+        obj = find_ct(context)  # hidden (Show: Labels or Context) the CT is not active, but still the one
         if obj is None:
-            layout.label(text="Select a CT volume, or import one")
+            layout.label(text="Import a CT volume")
             return
         s = obj.sinew_ct
         col = layout.column(align=True)
