@@ -18,8 +18,9 @@ labels are scored, fat = -190..-30 HU outside every labeled structure), and the 
 Methods: the default classification, the paper's method (harmonic classifier in RGB space,
 seeded region merging), a transfer-function-only baseline (each voxel takes the clicked region
 whose clicked HU median is nearest), scikit-image's random_walker seeded with the voxels the
-clicks label (method random_walker; slow, run it on few users) and an HU-threshold oracle (bands
-from the reference).
+clicks label (method random_walker; slow, run it on few users), an HU-threshold oracle (bands
+from the reference), and the default with every tenth click naming a wrong region (method
+wrong_clicks: its cost against the same user's correct clicks is printed).
 
 Usage: python3 tests/bench/simulated_users.py [--users N] [--datasets a,b] [--methods m,n]
        [--out FILE.json]      (SINEW_ADDON_DIR=BUILD/addon; build/addon by default)
@@ -53,6 +54,7 @@ MIN_OPACITY = 0.3    # a pixel this transparent shows nothing plainly
 MAX_CLICKS = 40
 FIRST_CLICKS = (2, 4)   # clicks per region before the result is seen
 CORRECTIONS = (6, 12)   # clicks of the correction round
+WRONG_EVERY = 10        # method wrong_clicks: every tenth click names a wrong region
 
 
 # ---- transfer functions: the shipped presets and general ramps ------------------------------
@@ -399,6 +401,9 @@ def classify(data, marks, method):
         labels, report = C.classify(data.volume, default_tf, data.regions, marks, {}, resolve_tf=tf_native)
     elif method == "paper":
         labels, report = C.classify(data.volume, default_tf, data.regions, marks, PAPER, resolve_tf=tf_native)
+    elif method == "wrong_clicks":
+        labels, report = C.classify(data.volume, default_tf, data.regions, with_wrong_clicks(marks), {},
+                                    resolve_tf=tf_native)
     elif method == "transfer_function_only":
         labels, report = tf_only(data, marks), {}
     elif method == "random_walker":
@@ -406,6 +411,17 @@ def classify(data, marks, method):
     else:
         raise ValueError(method)
     return labels, report
+
+
+def with_wrong_clicks(marks):
+    """The same clicks, every tenth (the 10th, 20th, ...) naming another of the clicked regions
+    (drawn from the click's position, so the same user makes the same mistakes)."""
+    clicked = sorted({m["region"] for m in marks})
+    out = list(marks)
+    for i in range(WRONG_EVERY - 1, len(out), WRONG_EVERY):
+        others = [r for r in clicked if r != out[i]["region"]]
+        out[i] = {**out[i], "region": int(np.random.default_rng(i).choice(others))}
+    return out
 
 
 # The paper's method (harmonic classifier in RGB space, seeded region merging) at its defaults.
@@ -507,11 +523,17 @@ def summarise(results, methods):
                     for region in us[0][method][stage]:
                         vals = np.array([u[method][stage][region] for u in us], float)
                         rows[region] = {"mean": float(np.nanmean(vals)), "worst": float(np.nanmin(vals))}
-                    if stage == "after":
-                        for region in rows:
-                            if not region.startswith("_"):
-                                drop = [u[method]["after"][region] - u[method]["before"][region] for u in us]
-                                rows[region]["worst_change"] = float(np.nanmin(drop))
+                    for region in rows:
+                        if region.startswith("_"):
+                            continue
+                        if stage == "after":
+                            drop = [u[method]["after"][region] - u[method]["before"][region] for u in us]
+                            rows[region]["worst_change"] = float(np.nanmin(drop))
+                        if method == "wrong_clicks" and "default" in methods:
+                            # What the wrong clicks cost against the same user's correct ones.
+                            cost = np.array([u["default"][stage][region] - u[method][stage][region] for u in us])
+                            rows[region]["cost_mean"] = float(np.nanmean(cost))
+                            rows[region]["cost_worst"] = float(np.nanmax(cost))
                     table.setdefault(dname, {}).setdefault(protocol, {}).setdefault(method, {})[stage] = rows
     return table
 
@@ -532,6 +554,11 @@ def print_table(table, oracles):
                               f"  {rows['_seconds']['mean']:7.2f}")
                 print("   worst change by the corrections " +
                       "  ".join(f"{stages['after'][r]['worst_change']:12.3f}" for r in regions))
+                if "cost_mean" in stages["after"][regions[0]]:
+                    for stage in stages:
+                        print(f"   cost of the wrong clicks, {stage:>6} (mean / worst) " +
+                              "  ".join(f"{stages[stage][r]['cost_mean']:5.3f}/{stages[stage][r]['cost_worst']:5.3f}"
+                                        for r in regions))
 
 
 def main():

@@ -24,6 +24,10 @@ FLOORS = {
 BEATS_PAPER = {"limb_phantom": ["air", "skin", "fat", "muscle", "bone"],
                "example_ct_sm": ["skeletal_muscle", "subcutaneous_fat", "liver"]}
 PROTOCOL = {"limb_phantom": "mixed", "example_ct_sm": "front_side"}
+# What one wrong click in ten costs, averaged over the regions and the users: the 0.1 % quantile
+# of a bootstrapped 6-user mean from 20 users (issue 11's target, 0.05, is not met; 20-user
+# means 0.057 and 0.067, docs/benchmarks.md).
+WRONG_CLICK_CEILING = {"limb_phantom": 0.18, "example_ct_sm": 0.14}
 
 
 @pytest.fixture(scope="module", params=list(FLOORS))
@@ -33,7 +37,7 @@ def users(request):
         pytest.skip("TotalSegmentator example data not present")
     data = S.DATASETS[name]()
     seeds = np.random.default_rng().integers(0, 10_000, USERS)  # fresh users every run
-    return name, [S.run_user(data, PROTOCOL[name], int(s), ["default", "paper"]) for s in seeds]
+    return name, [S.run_user(data, PROTOCOL[name], int(s), ["default", "paper", "wrong_clicks"]) for s in seeds]
 
 
 def test_mean_dice_floors_at_default_settings(users):
@@ -57,3 +61,19 @@ def test_the_default_beats_the_papers_method(users):
         default = np.mean([u["default"]["after"][region] for u in us])
         paper = np.mean([u["paper"]["after"][region] for u in us])
         assert default > paper, f"{name} {region}: default {default:.3f}, paper {paper:.3f}"
+
+
+def test_one_wrong_click_in_ten_costs_little(users):
+    name, us = users
+    regions = [r for r in us[0]["default"]["after"] if not r.startswith("_")]
+    cost = np.mean([[u["default"]["after"][r] - u["wrong_clicks"]["after"][r] for r in regions] for u in us])
+    assert cost <= WRONG_CLICK_CEILING[name], f"{name}: wrong clicks cost {cost:.3f} (seeds {[u['seed'] for u in us]})"
+
+
+def test_the_wrong_clicks_are_every_tenth_and_name_another_clicked_region():
+    marks = [{"region": 1 + i % 3, "pixel": [i, i]} for i in range(25)]
+    wrong = S.with_wrong_clicks(marks)
+    changed = [i for i, (a, b) in enumerate(zip(marks, wrong)) if a["region"] != b["region"]]
+    assert changed == [9, 19]
+    assert all(wrong[i]["region"] in (1, 2, 3) and wrong[i]["pixel"] == marks[i]["pixel"] for i in changed)
+    assert marks[9]["region"] == 1 + 9 % 3  # the user's own marks are left alone
