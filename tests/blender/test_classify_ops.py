@@ -98,3 +98,39 @@ def test_session_round_trip(scene_with_ct, tmp_path):
     assert json.loads(s.marks[0].camera_json) == saved["marks"][0]["camera"]
     ct2 = next(o for o in bpy.context.scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct)
     assert ct2.sinew_ct.source == saved["volume"]["path"]
+
+
+def test_a_wrong_mark_is_found_in_the_list_and_corrected(scene_with_ct):
+    """A muscle click that named bone: the marks list selects it (the newest is selected and
+    ringed), Set region gives it the active region, Remove mark drops another without touching
+    the marks after it; the classification is then the one without the mistake."""
+    from sinew.blender import materials
+
+    scene, ct, cam = scene_with_ct
+    ids = {n: region_id(scene, n) for n in ("air", "fat", "muscle", "bone")}
+    mark_phantom(scene, ct, cam)
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    right = json.loads(scene.sinew.last_report)["regions"]
+    materials.set_transfer_function(ct.active_material, json.loads(scene.sinew.marks[0].transfer_function_json))
+    px = pixel_of(scene, cam, (127e-3, 0.215, 0.300))  # muscle, 30 mm below the other marks
+    assert bpy.ops.sinew.add_mark(camera=cam.name, pixel=px, region_id=ids["bone"]) == {"FINISHED"}
+    assert scene.sinew.active_mark_index == 7
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    wrong = json.loads(scene.sinew.last_report)["regions"]
+    assert wrong["bone"]["voxels"] > right["bone"]["voxels"] and wrong["muscle"]["voxels"] < right["muscle"]["voxels"]
+
+    scene.sinew.active_region_index = next(i for i, r in enumerate(scene.sinew.regions) if r.region_id == ids["muscle"])
+    assert bpy.ops.sinew.set_mark_region() == {"FINISHED"}
+    assert scene.sinew.marks[7].region_id == ids["muscle"]
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    fixed = json.loads(scene.sinew.last_report)["regions"]
+    assert fixed["bone"]["voxels"] == right["bone"]["voxels"] and fixed["muscle"]["voxels"] >= right["muscle"]["voxels"]
+
+    scene.sinew.active_mark_index = 1  # a muscle mark in the middle: the others stay, in order
+    before = [(m.region_id, tuple(m.pixel)) for m in scene.sinew.marks]
+    assert bpy.ops.sinew.remove_mark() == {"FINISHED"}
+    assert [(m.region_id, tuple(m.pixel)) for m in scene.sinew.marks] == before[:1] + before[2:]
+    assert scene.sinew.active_mark_index == 1
+    scene.sinew.active_mark_index = 99
+    assert bpy.ops.sinew.remove_mark() == {"CANCELLED"}
+    assert len(scene.sinew.marks) == 7

@@ -150,6 +150,51 @@ class SINEW_OT_remove_last_mark(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def selected_mark(context, operator):
+    """Index of the mark selected in the marks list, or None (reported) when there is none."""
+    s = context.scene.sinew
+    if not 0 <= s.active_mark_index < len(s.marks):
+        operator.report({"WARNING"}, "Sinew: no mark is selected (pick one in Classify > Marks)")
+        return None
+    return s.active_mark_index
+
+
+class SINEW_OT_remove_mark(bpy.types.Operator):
+    """Remove the selected mark (a wrong click), keeping the marks made after it"""
+
+    bl_idname = "sinew.remove_mark"
+    bl_label = "Remove mark"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        i = selected_mark(context, self)
+        if i is None:
+            return {"CANCELLED"}
+        s = context.scene.sinew
+        s.marks.remove(i)
+        s.active_mark_index = min(i, len(s.marks) - 1)
+        return {"FINISHED"}
+
+
+class SINEW_OT_set_mark_region(bpy.types.Operator):
+    """Give the selected mark the active region (a click that named the wrong one)"""
+
+    bl_idname = "sinew.set_mark_region"
+    bl_label = "Set region"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        i = selected_mark(context, self)
+        if i is None:
+            return {"CANCELLED"}
+        region = active_region(context.scene)
+        if region is None:
+            self.report({"WARNING"}, "Sinew: no region is active")
+            return {"CANCELLED"}
+        context.scene.sinew.marks[i].region_id = region.region_id
+        return {"FINISHED"}
+
+
 class SINEW_OT_clear_marks(bpy.types.Operator):
     """Remove every mark"""
 
@@ -162,4 +207,5 @@ class SINEW_OT_clear_marks(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (SINEW_OT_mark_points, SINEW_OT_add_mark, SINEW_OT_remove_last_mark, SINEW_OT_clear_marks)
+CLASSES = (SINEW_OT_mark_points, SINEW_OT_add_mark, SINEW_OT_remove_last_mark, SINEW_OT_remove_mark,
+           SINEW_OT_set_mark_region, SINEW_OT_clear_marks)

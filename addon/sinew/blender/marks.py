@@ -73,6 +73,7 @@ def add_mark(context, ct_obj, region_id, pixel, rays=None, camera=None):
     m.camera_json = json.dumps(camera) if camera is not None else ""
     m.transfer_function_json = json.dumps(tf)
     m.anchor = mm_to_world(ct_obj) @ Vector(anchor)
+    scene.sinew.active_mark_index = len(scene.sinew.marks) - 1
     return m
 
 
@@ -114,8 +115,13 @@ def draw_marks():
     if not (s.show_marks or is_marking()):
         return
     shader = gpu.shader.from_builtin("3D_UNIFORM_COLOR")
-    gpu.state.point_size_set(9.0)
     gpu.state.depth_test_set("NONE")
+    if 0 <= s.active_mark_index < len(s.marks):  # the selected mark: a white ring under its dot
+        gpu.state.point_size_set(15.0)
+        shader.bind()
+        shader.uniform_float("color", (1, 1, 1, 1))
+        batch_for_shader(shader, "POINTS", {"pos": [tuple(s.marks[s.active_mark_index].anchor)]}).draw(shader)
+    gpu.state.point_size_set(9.0)
     by_region = {}
     for m in s.marks:
         by_region.setdefault(m.region_id, []).append(tuple(m.anchor))

@@ -7,7 +7,7 @@ import bpy
 
 from . import collisions, materials
 from .properties import CLASSIFICATION_KEYS, MUSCLE_KEYS
-from .scene_queries import active_slicing_plane, find_ct
+from .scene_queries import active_region, active_slicing_plane, find_ct, region_by_id
 
 
 class SidebarPanel:
@@ -129,6 +129,41 @@ def _volume(ml):
     return f"{_digits(ml / 1000)} L" if ml >= 999.5 else f"{_digits(ml)} mL"
 
 
+class SINEW_UL_marks(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
+        region = region_by_id(context.scene, item.region_id)
+        row = layout.row(align=True)
+        number = row.row()
+        number.ui_units_x = 1.2
+        number.label(text=f"{index + 1}")
+        if region is None:
+            row.label(text=f"region {item.region_id} (removed)")
+            return
+        colour = row.row()
+        colour.ui_units_x = 1.0
+        colour.prop(region, "color", text="")
+        row.label(text=region.name)
+
+
+class SINEW_PT_classify_marks(SidebarPanel, bpy.types.Panel):
+    """Every mark, in the order made: the selected one is ringed in the viewport."""
+
+    bl_idname = "SINEW_PT_classify_marks"
+    bl_label = "Marks"
+    bl_parent_id = "SINEW_PT_classify"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.sinew
+        layout = self.layout
+        row = layout.row()
+        row.template_list("SINEW_UL_marks", "", s, "marks", s, "active_mark_index", rows=4)
+        row.column(align=True).operator("sinew.remove_mark", icon="REMOVE", text="")
+        region = active_region(context.scene)
+        layout.operator("sinew.set_mark_region", icon="BRUSH_DATA",
+                        text=f"Make it {region.name}" if region else "Set region")
+
+
 class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
     bl_idname = "SINEW_PT_classify_parameters"
     bl_label = "Parameters"
@@ -227,6 +262,8 @@ class SINEW_MT_view3d(bpy.types.Menu):
         layout.separator()
         layout.operator("sinew.mark_points")
         layout.operator("sinew.remove_last_mark")
+        layout.operator("sinew.remove_mark")
+        layout.operator("sinew.set_mark_region")
         layout.operator("sinew.clear_marks")
         layout.operator("sinew.classify")
         layout.separator()
@@ -252,6 +289,7 @@ def menu_view(self, context):
     self.layout.menu(SINEW_MT_view3d.bl_idname)
 
 
-CLASSES = (SINEW_MT_view3d, SINEW_PT_volume, SINEW_UL_regions, SINEW_PT_classify, SINEW_PT_classify_parameters,
+CLASSES = (SINEW_MT_view3d, SINEW_PT_volume, SINEW_UL_regions, SINEW_UL_marks, SINEW_PT_classify,
+           SINEW_PT_classify_marks, SINEW_PT_classify_parameters,
            SINEW_PT_model, SINEW_PT_render)
 MENUS = ((bpy.types.VIEW3D_MT_view, menu_view),)

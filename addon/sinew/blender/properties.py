@@ -149,6 +149,9 @@ class SinewClassifySettings(bpy.types.PropertyGroup):
                                                description="The region a click labels")
     next_region_id: bpy.props.IntProperty(default=1)
     marks: bpy.props.CollectionProperty(type=SinewMark)
+    active_mark_index: bpy.props.IntProperty(
+        name="Selected mark", default=0, update=lambda self, ctx: ctx.area and ctx.area.tag_redraw(),
+        description="The mark ringed in the viewport, which Remove mark and Set region act on")
     show_marks: bpy.props.BoolProperty(name="Show marks", default=True,
                                        update=lambda self, ctx: ctx.area and ctx.area.tag_redraw())
     method: bpy.props.EnumProperty(name="Method", default=CLASSIFICATION["method"], items=[
