@@ -86,6 +86,7 @@ def test_session_round_trip(scene_with_ct, tmp_path):
     scene, ct, cam = scene_with_ct
     px = pixel_of(scene, cam, (0.120, 0.215, 0.330))
     bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=region_id(scene, "bone"))
+    bpy.ops.sinew.add_mark(camera="front", pixel=px, region_id=region_id(scene, "muscle"))
     bpy.ops.sinew.region_add(name="tendon", color=(1, 1, 1))
     path = str(tmp_path / "s.json")
     assert bpy.ops.sinew.save_session(filepath=path) == {"FINISHED"}
@@ -94,7 +95,8 @@ def test_session_round_trip(scene_with_ct, tmp_path):
     assert bpy.ops.sinew.load_session(filepath=path) == {"FINISHED"}
     s = bpy.context.scene.sinew
     assert [r.name for r in s.regions] == [r["name"] for r in saved["regions"]]
-    assert len(s.marks) == 1 and s.marks[0].region_id == saved["marks"][0]["region"]
+    assert [m.region_id for m in s.marks] == [m["region"] for m in saved["marks"]]
+    assert s.active_mark_index == 1  # the newest is selected (ringed), as after a click
     assert json.loads(s.marks[0].camera_json) == saved["marks"][0]["camera"]
     ct2 = next(o for o in bpy.context.scene.objects if o.type == "VOLUME" and o.sinew_ct.is_ct)
     assert ct2.sinew_ct.source == saved["volume"]["path"]

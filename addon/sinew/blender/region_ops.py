@@ -40,6 +40,7 @@ class SINEW_OT_region_remove(bpy.types.Operator):
                 s.marks.remove(i)
         s.regions.remove(idx)
         s.active_region_index = min(idx, len(s.regions) - 1)
+        s.active_mark_index = len(s.marks) - 1
         label_object.update_label_colours(context.scene)
         return {"FINISHED"}
 

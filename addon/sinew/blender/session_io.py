@@ -143,6 +143,7 @@ def apply_session_state(scene, session, ct_obj, volume):
             m.anchor = ct_object.mm_to_world(ct_obj) @ Vector(anchor)
         except SinewError:
             pass  # drawn at the origin; classifying will name the mark that sees nothing
+    s.active_mark_index = len(s.marks) - 1  # the newest ringed, as after a click
     c = session.get("classification", {})
     for key in CLASSIFICATION_KEYS:
         if key in c:
