@@ -415,7 +415,7 @@ def classify(data, marks, method):
 
 def with_wrong_clicks(marks):
     """The same clicks, every tenth (the 10th, 20th, ...) naming another of the clicked regions
-    (drawn from the click's position, so the same user makes the same mistakes)."""
+    (drawn from the click's index, so the same user makes the same mistakes)."""
     clicked = sorted({m["region"] for m in marks})
     out = list(marks)
     for i in range(WRONG_EVERY - 1, len(out), WRONG_EVERY):

@@ -136,3 +136,6 @@ def test_a_wrong_mark_is_found_in_the_list_and_corrected(scene_with_ct):
     scene.sinew.active_mark_index = 99
     assert bpy.ops.sinew.remove_mark() == {"CANCELLED"}
     assert len(scene.sinew.marks) == 7
+    scene.sinew.active_mark_index = 6  # Undo mark on the selected newest: the new newest is selected
+    assert bpy.ops.sinew.remove_last_mark() == {"FINISHED"}
+    assert scene.sinew.active_mark_index == 5 == len(scene.sinew.marks) - 1

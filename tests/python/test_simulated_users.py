@@ -24,7 +24,7 @@ FLOORS = {
 BEATS_PAPER = {"limb_phantom": ["air", "skin", "fat", "muscle", "bone"],
                "example_ct_sm": ["skeletal_muscle", "subcutaneous_fat", "liver"]}
 PROTOCOL = {"limb_phantom": "mixed", "example_ct_sm": "front_side"}
-# What one wrong click in ten costs, averaged over the regions and the users: the 0.1 % quantile
+# What one wrong click in ten costs, averaged over the regions and the users: the 99.9th percentile
 # of a bootstrapped 6-user mean from 20 users (issue 11's target, 0.05, is not met; 20-user
 # means 0.057 and 0.067, docs/benchmarks.md).
 WRONG_CLICK_CEILING = {"limb_phantom": 0.18, "example_ct_sm": 0.14}

@@ -62,7 +62,7 @@ class SINEW_OT_mark_points(bpy.types.Operator):
             return {"RUNNING_MODAL"}
         if event.type == "BACK_SPACE" and event.value == "PRESS":
             if len(s.marks):
-                s.marks.remove(len(s.marks) - 1)
+                marks.remove_mark(context.scene, len(s.marks) - 1)
                 bpy.ops.ed.undo_push(message="Remove Sinew mark")
             self._status(context)
             context.area.tag_redraw()
@@ -146,7 +146,7 @@ class SINEW_OT_remove_last_mark(bpy.types.Operator):
         if not len(s.marks):
             self.report({"WARNING"}, "Sinew: there are no marks")
             return {"CANCELLED"}
-        s.marks.remove(len(s.marks) - 1)
+        marks.remove_mark(context.scene, len(s.marks) - 1)
         return {"FINISHED"}
 
 
@@ -170,9 +170,7 @@ class SINEW_OT_remove_mark(bpy.types.Operator):
         i = selected_mark(context, self)
         if i is None:
             return {"CANCELLED"}
-        s = context.scene.sinew
-        s.marks.remove(i)
-        s.active_mark_index = min(i, len(s.marks) - 1)
+        marks.remove_mark(context.scene, i)
         return {"FINISHED"}
 
 

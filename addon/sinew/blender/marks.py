@@ -77,6 +77,14 @@ def add_mark(context, ct_obj, region_id, pixel, rays=None, camera=None):
     return m
 
 
+def remove_mark(scene, index):
+    """Removes mark `index`; the selection stays at that place in the list (the newest when it
+    was the last), as the ring in the viewport shows."""
+    s = scene.sinew
+    s.marks.remove(index)
+    s.active_mark_index = min(index, len(s.marks) - 1)
+
+
 def visible_point(ct_obj, origin_mm, direction_mm):
     """The Blender world point the CT shows along a ray of its world (mm), under the transfer
     function in force (the same sampling as a mark's)."""
