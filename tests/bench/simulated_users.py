@@ -55,6 +55,7 @@ MAX_CLICKS = 40
 FIRST_CLICKS = (2, 4)   # clicks per region before the result is seen
 CORRECTIONS = (6, 12)   # clicks of the correction round
 WRONG_EVERY = 10        # method wrong_clicks: every tenth click names a wrong region
+CLIP_DEEPER = (0.2, 0.4, 0.6, 0.7, 0.8)  # clipping depths a user tries to find a hidden organ
 
 
 # ---- transfer functions: the shipped presets and general ramps ------------------------------
@@ -135,6 +136,20 @@ def dataset_ct_sm():
     return d
 
 
+def dataset_ct_sm_labeled():
+    """example_ct_sm scored as example_ct is: only where the reference labels something (and in
+    the air). Its references leave 22 % of the body unlabeled (55,531 voxels): the skin (a shell
+    1-2 voxels deep at -100..+50 HU, which no region here names, so every classifier gives it to
+    one of the scored ones) and tissue between the organs."""
+    d = dataset_ct_sm()
+    seg = np.asarray(_read("raw/example_seg.nhdr").values).astype(int)
+    tissue = np.asarray(_read("raw/example_tissue_types.nhdr").values).astype(int)
+    domain = (seg > 0) | (tissue > 0) | (d.hu < -850)
+    d.name = "example_ct_sm_labeled"
+    d.scored = {n: (ref, domain, rid) for n, (ref, _, rid) in d.scored.items()}
+    return d
+
+
 def dataset_ct():
     ct = _read("example_ct.nii.gz")
     seg = np.asarray(_read("example_seg_fast_force_split.nii.gz").values).astype(int)
@@ -173,7 +188,8 @@ def dataset_limb():
     return d
 
 
-DATASETS = {"example_ct_sm": dataset_ct_sm, "example_ct": dataset_ct, "limb_phantom": dataset_limb}
+DATASETS = {"example_ct_sm": dataset_ct_sm, "example_ct_sm_labeled": dataset_ct_sm_labeled, "example_ct": dataset_ct,
+            "limb_phantom": dataset_limb}
 
 
 # ---- views and what the viewer sees -----------------------------------------------------------
@@ -350,7 +366,8 @@ def _mark(v, region, pixel, brush):
 
 def first_clicks(rng, data, user, protocol):
     # A tissue no chosen ramp shows plainly: the user switches to another ramp of the pool
-    # that does (the user guide's advice), in random order.
+    # that does (the user guide's advice), in random order; still hidden (an organ inside the
+    # body), the user clips one of the views deeper until it shows (the user guide again).
     pool = PROTOCOLS[protocol]["ramps"] + list(data.ramps)
     for r in [r["id"] for r in data.regions]:
         if any(view(data, k, t).clickable[r].any() for k in user["views"] for t in user["ramps"]):
@@ -359,6 +376,12 @@ def first_clicks(rng, data, user, protocol):
             if any(view(data, k, str(t)).clickable[r].any() for k in user["views"]):
                 user["ramps"].append(str(t))
                 break
+        else:
+            names = sorted({k[0] for k in user["views"]})
+            clipped = [(str(n), "ORTHO", float(c)) for n in rng.permutation(names) for c in CLIP_DEEPER]
+            found = next((k for k in clipped if any(view(data, k, t).clickable[r].any() for t in user["ramps"])), None)
+            if found is not None:
+                user["views"].append(found)
     views = [view(data, k, t) for k in user["views"] for t in user["ramps"]]
     marks, taken = [], {}
     for r in rng.permutation([r["id"] for r in data.regions]):
@@ -564,7 +587,7 @@ def print_table(table, oracles):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--users", type=int, default=20)
-    ap.add_argument("--datasets", default="limb_phantom,example_ct_sm,example_ct")
+    ap.add_argument("--datasets", default="limb_phantom,example_ct_sm,example_ct_sm_labeled,example_ct")
     ap.add_argument("--protocols", default="front_side,mixed")
     ap.add_argument("--methods", default="default,paper,transfer_function_only")
     ap.add_argument("--out", default=os.path.join(ROOT, "build", "bench", "simulated_users.json"))
