@@ -223,15 +223,22 @@ ClassificationResult Classification::run_region_graph() {
   res.labeled_points = votes.size();
   // The random walk's class models from the voted regions' means: a ray's heaviest samples
   // under a surface ramp are partial-volume voxels at the surface (a skin click's samples lie
-  // between air and skin), the regions they fall in hold the tissue itself.
+  // between air and skin), the regions they fall in hold the tissue itself. The spread stays at
+  // least the samples' own: a class whose votes fall in one or two regions would get a spread
+  // near 0 (a liver clicked once is one region), far narrower than the tissue's values, and the
+  // next click of that class widened it and moved the boundaries (the worst user's liver after
+  // the corrections: 0.24 -> 0.74 on example_ct_sm, 0.29 -> 0.68 on example_ct).
+  std::vector<double> sample_sd;
+  for (const auto& mo : models) sample_sd.push_back(mo.sd);
   for (auto& xs : seen) xs.clear();
   for (const RegionVote& v : votes) seen[v.column].emplace_back(graph_->mean[v.region], v.weight);
   for (std::size_t c = 0; c < columns.size(); ++c) {
     if (seen[c].empty()) continue;  // its samples all fell on NaN voxels: the sample model stays
     models[c].mean = weighted_median(seen[c]);
     for (auto& x : seen[c]) x.first = std::abs(x.first - models[c].mean);
-    models[c].sd = 1.4826 * weighted_median(seen[c]);
+    models[c].sd = std::max(1.4826 * weighted_median(seen[c]), sample_sd[c]);
   }
+  for (std::size_t c = 0; c < columns.size(); ++c) res.class_models[columns[c]] = {models[c].mean, models[c].sd};
   for (auto& [id, rs] : voted) {
     std::sort(rs.begin(), rs.end());
     res.seeds_per_region[id] = std::size_t(std::unique(rs.begin(), rs.end()) - rs.begin());

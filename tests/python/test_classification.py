@@ -94,6 +94,18 @@ def test_every_voxel_gets_a_region_and_a_confidence(phantom):
     json.dumps(report)  # the arrays stay out of the report
 
 
+def test_class_models_keep_the_spread_of_the_clicked_values(phantom):
+    """The report gives each clicked region's class model; its spread is never narrower than the
+    values its clicks show (the phantom's tissues carry 12 HU of noise), even where all of a
+    region's votes fall in one partition region (the skin, the bone: a spread of 0 before)."""
+    volume, _ = phantom
+    _, report = C.classify(volume, tf_from_spec(P.TRANSFER_FUNCTIONS["muscle"]), P.REGIONS, P.marks(),
+                           resolve_tf=tf_from_spec)
+    for name, centre in (("air", -1000), ("skin", 80), ("fat", -100), ("muscle", 50), ("bone", 450)):
+        model = report["regions"][name]["class_model"]
+        assert abs(model["centre"] - centre) < 30 and model["spread"] >= 5, (name, model)
+
+
 def _ray_session(marks):
     return {"sinew_session": 1, "regions": P.REGIONS, "marks": marks,
             "classification": {"mode": "multiclass", "fill_unseeded": True}}

@@ -79,6 +79,8 @@ struct ClassificationResult {
   std::size_t srm_regions = 0;       // regions of the merging (region graph: of the partition)
   std::size_t boundary_regions = 0;  // region graph: partition regions fixed by clicks
   std::array<float, 2> value_range{0, 0};  // quantised to the 256 merging levels
+  // Region graph: per region id the class model the walk used (centre, spread of the values).
+  std::map<int, std::array<double, 2>> class_models;
   double seconds_harmonic = 0, seconds_merging = 0, seconds_channels = 0;
 };
 
