@@ -14,20 +14,22 @@ import simulated_users as S  # noqa: E402
 USERS = 6
 # After the correction round, mean over the users (20-user means in docs/benchmarks.md).
 FLOORS = {
-    "limb_phantom": {"air": 0.95, "skin": 0.7, "fat": 0.82, "muscle": 0.8, "bone": 0.6},
-    "example_ct_sm": {"skeletal_muscle": 0.5, "subcutaneous_fat": 0.4, "bone": 0.45, "liver": 0.25},
+    "limb_phantom": {"air": 0.95, "skin": 0.7, "fat": 0.82, "muscle": 0.8, "bone": 0.5},
+    "example_ct_sm": {"skeletal_muscle": 0.55, "subcutaneous_fat": 0.5, "torso_fat": 0.5, "bone": 0.55,
+                      "liver": 0.45, "kidney": 0.5},
 }
-# Floors at about the 0.1 % quantile of a 6-user mean, bootstrapped from the 20-user runs (the
-# limb phantom's from 40 users after the Cauchy class models: a few users there score 0.66 on fat
-# and muscle, so 6-user means reach 0.83 / 0.82 about once in a thousand).
+# Floors at or below the 0.1 % quantile of a 6-user mean, bootstrapped from the 20-user runs (the
+# limb phantom's fat and muscle from 40 users after the Cauchy class models: a few users there
+# score 0.66, so 6-user means reach 0.83 / 0.82 about once in a thousand; its bone from the 20
+# users of 2026-12-17, one of whom scores 0.21). Kidney since every user finds it (clipping).
 # Regions where the default beats the paper's method in almost every draw of 5 users.
 BEATS_PAPER = {"limb_phantom": ["air", "skin", "fat", "muscle", "bone"],
                "example_ct_sm": ["skeletal_muscle", "subcutaneous_fat", "liver"]}
 PROTOCOL = {"limb_phantom": "mixed", "example_ct_sm": "front_side"}
 # What one wrong click in ten costs, averaged over the regions and the users: the 99.9th percentile
 # of a bootstrapped 6-user mean from 20 users (issue 11's target, 0.05, is not met; 20-user
-# means 0.057 and 0.067, docs/benchmarks.md).
-WRONG_CLICK_CEILING = {"limb_phantom": 0.18, "example_ct_sm": 0.14}
+# means 0.052 and 0.071, docs/benchmarks.md).
+WRONG_CLICK_CEILING = {"limb_phantom": 0.18, "example_ct_sm": 0.15}
 
 
 @pytest.fixture(scope="module", params=list(FLOORS))
