@@ -188,8 +188,7 @@ def classify(volume, transfer_function, regions, marks, params=None, resolve_tf=
                        "voxels": rep["voxels_per_region"].get(i, 0),
                        "labeled_points": rep["labeled_per_region"].get(i, 0),
                        "seeds": rep["seeds_per_region"].get(i, 0),
-                       **({"class_model": dict(zip(("centre", "spread"), rep["class_models"][i]))}
-                          if i in rep["class_models"] else {})}
+                       **({"class_model": rep["class_models"][i]} if i in rep["class_models"] else {})}
             for i in ids},
         "timings_s": {
             "ray_sampling": t_sampled - t_start,

@@ -292,7 +292,9 @@ void bind_classification(py::module_& m) {
              rep["srm_regions"] = r.srm_regions;
              rep["boundary_regions"] = r.boundary_regions;
              rep["value_range"] = r.value_range;
-             rep["class_models"] = r.class_models;
+             py::dict models;
+             for (const auto& [id, m] : r.class_models) models[py::int_(id)] = py::dict(py::arg("centre") = m[0], py::arg("spread") = m[1]);
+             rep["class_models"] = models;
              rep["confidence"] = label_array(std::move(r.confidence), c.volume().dims);
              rep["seconds"] = py::dict(py::arg("harmonic") = r.seconds_harmonic,
                                        py::arg("merging_channels") = r.seconds_channels,

@@ -227,7 +227,8 @@ ClassificationResult Classification::run_region_graph() {
   // least the samples' own: a class whose votes fall in one or two regions would get a spread
   // near 0 (a liver clicked once is one region), far narrower than the tissue's values, and the
   // next click of that class widened it and moved the boundaries (the worst user's liver after
-  // the corrections: 0.24 -> 0.74 on example_ct_sm, 0.29 -> 0.68 on example_ct).
+  // the corrections: 0.24 -> 0.74 on example_ct_sm where its references label, 0.29 -> 0.68 on
+  // example_ct).
   std::vector<double> sample_sd;
   for (const auto& mo : models) sample_sd.push_back(mo.sd);
   for (auto& xs : seen) xs.clear();

@@ -109,7 +109,11 @@ def _ids(seg, ids):
     return np.isin(seg, list(ids))
 
 
-def dataset_ct_sm():
+def dataset_ct_sm(labeled_only=False):
+    """labeled_only: scored as example_ct is, only where the references label something (and
+    in the air). They leave 22 % of the body unlabeled (55,531 voxels): the skin (a shell 1-2
+    voxels deep, -440..+56 HU), which no region here names, so every classifier gives it to one
+    of the scored ones, and tissue between the organs."""
     ct = _read("raw/example_ct_sm.nhdr")
     seg = np.asarray(_read("raw/example_seg.nhdr").values).astype(int)
     tissue = np.asarray(_read("raw/example_tissue_types.nhdr").values).astype(int)
@@ -126,27 +130,14 @@ def dataset_ct_sm():
         belief[ref[n]] = rid[n]
     belief[(seg == 0) & (tissue == 0) & (hu < -850)] = rid["air"]
     d = Dataset()
-    d.name, d.volume, d.hu = "example_ct_sm", ct, hu
+    d.name, d.volume, d.hu = "example_ct_sm_labeled" if labeled_only else "example_ct_sm", ct, hu
     d.regions = [{"id": rid[n], "name": n} for n in names]
     d.belief = belief
-    d.scored = {n: (ref[n], None, rid[n]) for n in ("skeletal_muscle", "subcutaneous_fat", "torso_fat", "bone",
-                                                   "liver", "kidney")}
+    domain = (seg > 0) | (tissue > 0) | (hu < -850) if labeled_only else None
+    d.scored = {n: (ref[n], domain, rid[n]) for n in ("skeletal_muscle", "subcutaneous_fat", "torso_fat", "bone",
+                                                     "liver", "kidney")}
     d.body = (seg > 0) | (tissue > 0) | (hu > -500)
     d.ramps = {}
-    return d
-
-
-def dataset_ct_sm_labeled():
-    """example_ct_sm scored as example_ct is: only where the reference labels something (and in
-    the air). Its references leave 22 % of the body unlabeled (55,531 voxels): the skin (a shell
-    1-2 voxels deep at -100..+50 HU, which no region here names, so every classifier gives it to
-    one of the scored ones) and tissue between the organs."""
-    d = dataset_ct_sm()
-    seg = np.asarray(_read("raw/example_seg.nhdr").values).astype(int)
-    tissue = np.asarray(_read("raw/example_tissue_types.nhdr").values).astype(int)
-    domain = (seg > 0) | (tissue > 0) | (d.hu < -850)
-    d.name = "example_ct_sm_labeled"
-    d.scored = {n: (ref, domain, rid) for n, (ref, _, rid) in d.scored.items()}
     return d
 
 
@@ -188,8 +179,8 @@ def dataset_limb():
     return d
 
 
-DATASETS = {"example_ct_sm": dataset_ct_sm, "example_ct_sm_labeled": dataset_ct_sm_labeled, "example_ct": dataset_ct,
-            "limb_phantom": dataset_limb}
+DATASETS = {"example_ct_sm": dataset_ct_sm, "example_ct_sm_labeled": lambda: dataset_ct_sm(labeled_only=True),
+            "example_ct": dataset_ct, "limb_phantom": dataset_limb}
 
 
 # ---- views and what the viewer sees -----------------------------------------------------------
