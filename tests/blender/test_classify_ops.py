@@ -39,6 +39,39 @@ def test_marks_classify_and_show_labels(scene_with_ct):
     assert {g.name for g in labels.data.grids} >= {f"region_{i}" for i in ids.values()}
 
 
+class _Layout:
+    """Records the labels a panel draws (background mode draws no panels)."""
+
+    def __init__(self, texts):
+        self.texts = texts
+
+    def column(self, **_):
+        return self
+
+    row = column
+
+    def label(self, text="", **_):
+        self.texts.append(text)
+
+
+def test_the_panel_shows_what_each_region_learned(scene_with_ct):
+    scene, ct, cam = scene_with_ct
+    panel = bpy.types.SINEW_PT_classify_learned
+    texts = []
+    panel.draw(type("P", (), {"layout": _Layout(texts)})(), bpy.context)
+    assert texts == ["Classify (region graph) first"]
+    mark_phantom(scene, ct, cam)
+    assert bpy.ops.sinew.classify() == {"FINISHED"}
+    regions = json.loads(scene.sinew.last_report)["regions"]
+    texts.clear()
+    panel.draw(type("P", (), {"layout": _Layout(texts)})(), bpy.context)
+    shown = dict(zip(texts[::2], texts[1::2]))
+    assert set(shown) == {"air", "fat", "muscle", "bone"}  # the clicked regions
+    for name, line in shown.items():
+        m = regions[name]["class_model"]
+        assert line == f"{m['centre']:.0f} ± {m['spread']:.0f} HU", (name, line)
+
+
 def test_the_unsure_overlay_glows_where_the_classification_is_unsure(scene_with_ct):
     """Show where unsure: after Classify a faint overlay volume reads the winning class
     probability; it is surer inside the bone cylinder than on the boundaries between rings,

@@ -164,6 +164,30 @@ class SINEW_PT_classify_marks(SidebarPanel, bpy.types.Panel):
                         text=f"Make it {region.name}" if region else "Set region")
 
 
+class SINEW_PT_classify_learned(SidebarPanel, bpy.types.Panel):
+    """Each clicked region's class model from the last Classify: a wide spread says its clicks
+    fell on several tissues."""
+
+    bl_idname = "SINEW_PT_classify_learned"
+    bl_label = "What each region learned"
+    bl_parent_id = "SINEW_PT_classify"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.sinew
+        ct = find_ct(context)
+        models = {name: r["class_model"] for name, r in json.loads(s.last_report or "{}").get("regions", {}).items()
+                  if "class_model" in r}
+        if ct is None or not models:
+            self.layout.label(text="Classify (region graph) first")
+            return
+        col = self.layout.column(align=True)
+        for name, m in models.items():
+            row = col.row()
+            row.label(text=name)
+            row.label(text=f"{m['centre']:.0f} ± {m['spread']:.0f} {ct.sinew_ct.units}")
+
+
 class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
     bl_idname = "SINEW_PT_classify_parameters"
     bl_label = "Parameters"
@@ -290,6 +314,6 @@ def menu_view(self, context):
 
 
 CLASSES = (SINEW_MT_view3d, SINEW_PT_volume, SINEW_UL_regions, SINEW_UL_marks, SINEW_PT_classify,
-           SINEW_PT_classify_marks, SINEW_PT_classify_parameters,
+           SINEW_PT_classify_marks, SINEW_PT_classify_learned, SINEW_PT_classify_parameters,
            SINEW_PT_model, SINEW_PT_render)
 MENUS = ((bpy.types.VIEW3D_MT_view, menu_view),)
