@@ -236,13 +236,26 @@ RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>
     for (int k = 0; k < m; ++k) out[k] /= sum;
   };
 
+  // A region voted by several classes goes to the one whose votes and model together fit it
+  // best, not to the heaviest votes alone: a liver region of 29,370 voxels that had merged with
+  // a corner of bowel took four `other` corrections' samples there, outweighed the liver's two
+  // clicks and went to `other` whole (liver 0.88 -> 0.001). A region voted by one class keeps it.
+  std::vector<double> pr(m);
+  for (std::size_t b = 0; b < boundary.size(); ++b) {
+    prior_of(boundary[b], pr.data());
+    double* x = &fixed[b * m];
+    double sum = 0;
+    for (int k = 0; k < m; ++k) sum += x[k] *= pr[k];
+    for (int k = 0; k < m; ++k) x[k] /= sum;
+  }
+
   int unknowns = 0;
   for (std::size_t r = 0; r < R; ++r)
     if (row[r] == -1 && g.size[r] > 0) row[r] = unknowns++;
   detail::Laplacian L;
   L.diagonal.assign(unknowns, 0.0);
   L.start.assign(unknowns + 1, 0);
-  std::vector<double> rhs(std::size_t(unknowns) * m, 0.0), pr(m);
+  std::vector<double> rhs(std::size_t(unknowns) * m, 0.0);
   for (std::size_t r = 0; r < R; ++r) {
     const int u = row[r];
     if (u < 0) continue;

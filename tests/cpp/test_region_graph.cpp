@@ -153,3 +153,22 @@ TEST(RegionGraph, ARegionFarFromEveryModelTakesItsNeighboursClassNotTheWidestMod
   EXPECT_NE(w.winner[1], 2);
   EXPECT_GE(w.winner[1], 0);
 }
+
+TEST(RegionGraph, ARegionVotedByTwoClassesGoesToTheOneItsValueFitsNotTheHeavierVotes) {
+  // A liver region (mean 48) that also holds a corner of bowel: the liver's click puts 1 of
+  // vote weight in it, bowel corrections 3. It goes to the liver, whose model fits its value; a
+  // region that only bowel clicks vote in stays bowel, whatever its value.
+  RegionGraph g;
+  g.size = {1000, 1000, 500};
+  g.mean = {48, 0, 48};
+  g.start = {0, 1, 3, 4};
+  g.neighbour = {1, 0, 2, 1};
+  g.faces = {10, 10, 10, 10};
+  g.contrast.assign(4, 2.0f);
+  const std::vector<ClassModel> models = {{50, 5}, {0, 10}};  // liver, bowel
+  const RandomWalkResult w = random_walk(g, {{0, 0, 1.0}, {0, 1, 3.0}, {1, 1, 1.0}, {2, 1, 1.0}}, models);
+  EXPECT_EQ(w.winner[0], 0);
+  EXPECT_EQ(w.winner[1], 1);
+  EXPECT_EQ(w.winner[2], 1);
+  EXPECT_FLOAT_EQ(w.probability[2], 1.0f);
+}

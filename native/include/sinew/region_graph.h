@@ -75,10 +75,10 @@ struct RandomWalkResult {
 };
 
 // Class probabilities of every region. A region with votes is a boundary node holding its
-// normalised votes; the others solve (L + prior n I) x = W_ub x_b + prior n p, with p the class
-// models' likelihood of the region's mean times its `context` weight (regions x classes, row
-// major, > 0; empty: none), normalised over the classes. Throws sinew::Error without votes, on
-// a vote outside the graph or the columns, or on bad parameters.
+// votes times p, normalised; the others solve (L + prior n I) x = W_ub x_b + prior n p, with p
+// the class models' likelihood of the region's mean times its `context` weight (regions x
+// classes, row major, > 0; empty: none), normalised over the classes. Throws sinew::Error
+// without votes, on a vote outside the graph or the columns, or on bad parameters.
 RandomWalkResult random_walk(const RegionGraph& graph, const std::vector<RegionVote>& votes,
                              const std::vector<ClassModel>& models, const std::vector<double>& context = {},
                              const RandomWalkParams& params = {});
