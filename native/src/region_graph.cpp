@@ -178,9 +178,9 @@ RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>
     if (!(v.weight >= 0) || !std::isfinite(v.weight)) throw Error("random walk: vote weights must be finite and >= 0");
   }
 
-  // Boundary regions: their votes, normalised.
+  // Boundary regions: their vote weight per class.
   std::vector<std::int32_t> row(R, -1);  // >= 0: unknown row; -2 - b: boundary b
-  std::vector<double> fixed;             // boundary rows x m
+  std::vector<double> fixed;             // boundary rows x m: class shares
   std::vector<std::int32_t> boundary;
   {
     std::vector<RegionVote> sorted(votes);
@@ -194,7 +194,7 @@ RandomWalkResult random_walk(const RegionGraph& g, const std::vector<RegionVote>
       if (total > 0) {
         row[sorted[i].region] = -2 - std::int32_t(boundary.size());
         boundary.push_back(sorted[i].region);
-        for (double s : share) fixed.push_back(s / total);
+        fixed.insert(fixed.end(), share.begin(), share.end());  // normalised with the class fit below
       }
       i = j;
     }

@@ -18,6 +18,16 @@ class SidebarPanel:
     bl_category = "Sinew"
 
 
+class ClassifySubpanel(SidebarPanel):
+    """The sub-panels under Classify, closed until opened."""
+
+
+
+def last_regions(scene):
+    """The last Classify's report per region (name -> voxels, class model, ...); empty before."""
+    return json.loads(scene.sinew.last_report or "{}").get("regions", {})
+
+
 class SINEW_PT_volume(SidebarPanel, bpy.types.Panel):
     bl_idname = "SINEW_PT_volume"
     bl_label = "CT Volume"
@@ -98,12 +108,12 @@ class SINEW_PT_classify(SidebarPanel, bpy.types.Panel):
         layout.operator("sinew.classify", icon="PLAY")
         layout.grid_flow(columns=2, even_columns=True, align=True).prop(s, "display", expand=True)
         layout.prop(s, "show_confidence")
-        if s.last_report:
-            report = json.loads(s.last_report)
+        regions = last_regions(context.scene)
+        if regions:
             ct = find_ct(context)
             voxel_ml = (ct.sinew_ct.spacing[0] * ct.sinew_ct.spacing[1] * ct.sinew_ct.spacing[2]) / 1000.0
             box = layout.box()
-            for name, r in report.get("regions", {}).items():
+            for name, r in regions.items():
                 row = box.row()
                 row.label(text=name)
                 row.label(text=_count(r["voxels"]))
@@ -145,13 +155,11 @@ class SINEW_UL_marks(bpy.types.UIList):
         row.label(text=region.name)
 
 
-class SINEW_PT_classify_marks(SidebarPanel, bpy.types.Panel):
+class SINEW_PT_classify_marks(ClassifySubpanel, bpy.types.Panel):
     """Every mark, in the order made: the selected one is ringed in the viewport."""
 
     bl_idname = "SINEW_PT_classify_marks"
     bl_label = "Marks"
-    bl_parent_id = "SINEW_PT_classify"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         s = context.scene.sinew
@@ -164,20 +172,16 @@ class SINEW_PT_classify_marks(SidebarPanel, bpy.types.Panel):
                         text=f"Make it {region.name}" if region else "Set region")
 
 
-class SINEW_PT_classify_learned(SidebarPanel, bpy.types.Panel):
+class SINEW_PT_classify_learned(ClassifySubpanel, bpy.types.Panel):
     """Each clicked region's class model from the last Classify: a wide spread says its clicks
     fell on several tissues."""
 
     bl_idname = "SINEW_PT_classify_learned"
     bl_label = "What each region learned"
-    bl_parent_id = "SINEW_PT_classify"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        s = context.scene.sinew
         ct = find_ct(context)
-        models = {name: r["class_model"] for name, r in json.loads(s.last_report or "{}").get("regions", {}).items()
-                  if "class_model" in r}
+        models = {name: r["class_model"] for name, r in last_regions(context.scene).items() if "class_model" in r}
         if ct is None or not models:
             self.layout.label(text="Classify (region graph) first")
             return
@@ -188,11 +192,9 @@ class SINEW_PT_classify_learned(SidebarPanel, bpy.types.Panel):
             row.label(text=f"{m['centre']:.0f} ± {m['spread']:.0f} {ct.sinew_ct.units}")
 
 
-class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
+class SINEW_PT_classify_parameters(ClassifySubpanel, bpy.types.Panel):
     bl_idname = "SINEW_PT_classify_parameters"
     bl_label = "Parameters"
-    bl_parent_id = "SINEW_PT_classify"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         s = context.scene.sinew
