@@ -26,6 +26,15 @@ def test_register_and_unregister_twice_leave_nothing_behind():
         assert not hasattr(bpy.types, "SINEW_OT_import_ct")
 
 
+def test_classify_sub_panels_register_inside_classify_and_closed(addon):
+    # Blender reads bl_parent_id and bl_options from the class itself: from a shared base class
+    # the sub-panels registered as open top-level panels (seen in the UI, not by draw() tests).
+    for name in ("SINEW_PT_classify_marks", "SINEW_PT_classify_learned", "SINEW_PT_classify_parameters"):
+        panel = getattr(bpy.types, name)
+        assert getattr(panel, "bl_parent_id", None) == "SINEW_PT_classify", name
+        assert "DEFAULT_CLOSED" in getattr(panel, "bl_options", set()), name
+
+
 def test_import_places_and_scales_the_ct(addon, demo_ct):
     assert bpy.ops.sinew.import_ct(filepath=demo_ct, preset="ct_bone") == {"FINISHED"}
     obj = bpy.context.active_object

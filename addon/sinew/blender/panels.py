@@ -18,11 +18,6 @@ class SidebarPanel:
     bl_category = "Sinew"
 
 
-class ClassifySubpanel(SidebarPanel):
-    """The sub-panels under Classify, closed until opened."""
-
-
-
 def last_regions(scene):
     """The last Classify's report per region (name -> voxels, class model, ...); empty before."""
     return json.loads(scene.sinew.last_report or "{}").get("regions", {})
@@ -155,11 +150,13 @@ class SINEW_UL_marks(bpy.types.UIList):
         row.label(text=region.name)
 
 
-class SINEW_PT_classify_marks(ClassifySubpanel, bpy.types.Panel):
+class SINEW_PT_classify_marks(SidebarPanel, bpy.types.Panel):
     """Every mark, in the order made: the selected one is ringed in the viewport."""
 
     bl_idname = "SINEW_PT_classify_marks"
     bl_label = "Marks"
+    bl_parent_id = "SINEW_PT_classify"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         s = context.scene.sinew
@@ -172,12 +169,14 @@ class SINEW_PT_classify_marks(ClassifySubpanel, bpy.types.Panel):
                         text=f"Make it {region.name}" if region else "Set region")
 
 
-class SINEW_PT_classify_learned(ClassifySubpanel, bpy.types.Panel):
+class SINEW_PT_classify_learned(SidebarPanel, bpy.types.Panel):
     """Each clicked region's class model from the last Classify: a wide spread says its clicks
     fell on several tissues."""
 
     bl_idname = "SINEW_PT_classify_learned"
     bl_label = "What each region learned"
+    bl_parent_id = "SINEW_PT_classify"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         ct = find_ct(context)
@@ -192,9 +191,11 @@ class SINEW_PT_classify_learned(ClassifySubpanel, bpy.types.Panel):
             row.label(text=f"{m['centre']:.0f} ± {m['spread']:.0f} {ct.sinew_ct.units}")
 
 
-class SINEW_PT_classify_parameters(ClassifySubpanel, bpy.types.Panel):
+class SINEW_PT_classify_parameters(SidebarPanel, bpy.types.Panel):
     bl_idname = "SINEW_PT_classify_parameters"
     bl_label = "Parameters"
+    bl_parent_id = "SINEW_PT_classify"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         s = context.scene.sinew
