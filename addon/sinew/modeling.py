@@ -22,9 +22,14 @@ FIBERS_FORMAT = "sinew_fibers"
 FIBERS_VERSION = 1
 
 _MUSCLE_KEYS = {
-    "name", "plane", "strokes", "contours", "control_points", "stations", "fiber_count",
-    "thickness", "fiber_extent", "tendon", "allowed_regions", "on_collision", "translate",
+    "name", "plane", "strokes", "contours", "control_points", "stations", "fiber_count", "shape", "fit",
+    "thickness", "fiber_extent", "tendon", "allowed_regions", "walls", "on_collision", "translate",
 }
+# The regions a muscle never enters, by name where the session has them: what the labels are
+# certain of. Any other label is evidence the CT's values weigh (a fitted muscle).
+DEFAULT_WALLS = ("bone", "air")
+# Muscles already modeled become walls for the next ones under ids from here up.
+MUSCLE_WALL_ID = 1000
 _VOLUME_KEYS = {"upsample", "line_width_voxels", "sigma_voxels", "threads", "density_window"}
 
 
@@ -97,6 +102,12 @@ def build_muscle(entry, index, ct):
             pts = [_to_world(A, p) for p in pts]
         spec = _native.muscle_from_strokes(name, plane, pts, n_ctrl)
 
+    spec.shape = str(entry.get("shape", MUSCLE["shape"]))
+    fit = entry.get("fit", {})
+    if not isinstance(fit, dict) or set(fit) - set(MUSCLE["fit"]):
+        raise SinewError(f"{where}: 'fit' must be an object with keys among {sorted(MUSCLE['fit'])}")
+    fit = {**MUSCLE["fit"], **fit}
+    spec.fit = _native.FitSettings(float(fit["reach"]), float(fit["tolerance"]), int(fit["smooth"]))
     spec.stations = int(entry.get("stations", MUSCLE["stations"]))
     spec.fiber_count = int(entry.get("fiber_count", MUSCLE["fiber_count"]))
     spec.thickness = float(entry.get("thickness", MUSCLE["thickness"]))
@@ -146,62 +157,144 @@ def read_fibers_json(path):
             for m in doc["muscles"]]
 
 
-def collision_message(pen, region_names):
-    """The penetration check's finding with the regions it ran into named (ids -1: outside the
-    volume, 0: unclassified), so the user reads "bone" rather than an id."""
-    def name(i):
-        return "outside the volume" if i < 0 else region_names.get(i, "unclassified" if i == 0 else f"region {i}")
+class Walls:
+    """What the muscles of one session may not enter: a label volume in the CT's geometry holding
+    the classification's labels (or none) and every muscle modeled so far under its own id
+    (MUSCLE_WALL_ID + n), so each muscle is bounded by those before it and two never overlap."""
 
-    hit = sorted({name(i) for i in pen.hit_labels})
+    def __init__(self, ct, labels, regions):
+        self.labelled = labels is not None
+        # The labels themselves until a muscle is marked in (a copy then: they are the user's).
+        self.volume = labels if self.labelled else _native.Volume(np.zeros(np.asarray(ct.values).shape, np.float32),
+                                                                   ct.index_to_world)
+        self._owned = not self.labelled
+        self.region_names = {i: n for n, i in regions.items()}
+        self.regions = regions
+        self.muscles = {}  # wall id -> muscle name
+
+    def ids(self, entry, where, name):
+        """The wall ids for one ``muscles`` entry: its ``walls`` (default DEFAULT_WALLS, those the
+        session names) and every other muscle (their outlines, and the shapes of those modeled)."""
+        names = entry.get("walls", [w for w in DEFAULT_WALLS if w in self.regions])
+        if not isinstance(names, list):
+            raise SinewError(f"{where}: 'walls' must be a list of region names or ids")
+        return _region_ids(names, self.regions, f"{where} walls") + [i for i, m in self.muscles.items() if m != name]
+
+    def _own(self):
+        if not self._owned:
+            self.volume = _native.Volume(np.array(self.volume.values), self.volume.index_to_world)
+            self._owned = True
+
+    def _id(self, name):
+        for i, m in self.muscles.items():
+            if m == name:
+                return i
+        wall_id = MUSCLE_WALL_ID + len(self.muscles)
+        self.muscles[wall_id] = name
+        return wall_id
+
+    def outline(self, spec):
+        """Marks what the muscle's strokes enclose on its plane, before any muscle is fitted: the
+        strokes win inside their outline, so no muscle fitted earlier may take it."""
+        flat = spec.copy()
+        flat.shape, flat.thickness = "rotated", 1e-6
+        self._own()
+        _native.mark_muscle(_native.build_shape(flat), self.volume, float(self._id(spec.name)))
+
+    def name(self, i):
+        if i in self.muscles:
+            return f"muscle '{self.muscles[i]}'"
+        return "outside the volume" if i < 0 else self.region_names.get(i, "unclassified" if i == 0 else f"region {i}")
+
+    def add(self, shape, name):
+        self._own()
+        _native.mark_muscle(shape, self.volume, float(self._id(name)))
+
+
+def collision_message(pen, walls):
+    """The penetration check's finding with what it ran into named (a region, another muscle,
+    "outside the volume"), so the user reads "bone" rather than an id."""
+    hit = sorted({walls.name(i) for i in pen.hit_labels})
     return f"{pen.message}: it runs into {', '.join(hit)}"
+
+
+def _allowed_ids(entry, spec, walls, wall_ids, where):
+    """What the penetration check lets a muscle occupy: for a fitted muscle everything but its
+    region walls (labels are evidence; only what is certain refuses a build), for the paper's
+    rotated one its ``allowed_regions`` (default muscle) or, without labels, anything. Other
+    muscles never refuse a build: they bound its fit, and where the drawn outlines themselves
+    overlap (heads joining one tendon) the report says so (``touches``)."""
+    muscles = set(walls.muscles)
+    if spec.shape == "fitted" or not walls.labelled:
+        present = {0, *walls.regions.values(), *muscles}  # every id the wall volume can hold
+        return sorted(present - (set(wall_ids) - muscles)) or [-2]  # -2: no id, so everything collides
+    return _region_ids(entry.get("allowed_regions", ["muscle"]), walls.regions, f"{where} allowed_regions") + sorted(muscles)
 
 
 def check_edit(entry, contour, control_point, ct, labels, regions):
     """Whether moving one control point (contour 0 = a, 1 = b) to where ``entry`` has it keeps
-    the muscle in its allowed regions: only the stations that point moves are swept, so an
-    editor can ask on every mouse move. Returns (ok, message naming the collision or "")."""
+    the muscle clear of what it may not enter: only the stations that point moves are swept, so
+    an editor can ask on every mouse move. Returns (ok, message naming the collision or "")."""
     spec = build_muscle(entry, 0, ct)
-    shape = _native.build_shape(spec)
-    allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions, f"'{spec.name}' allowed_regions")
-    pen = _native.check_penetration(spec, shape, labels, allowed, contour, control_point)
-    return pen.ok, "" if pen.ok else collision_message(pen, {i: n for n, i in regions.items()})
+    walls = Walls(ct, labels, regions)
+    where = f"'{spec.name}'"
+    wall_ids = walls.ids(entry, where, spec.name)
+    shape = _native.build_shape(spec, ct, walls.volume, wall_ids)
+    allowed = _allowed_ids(entry, spec, walls, wall_ids, where)
+    pen = _native.check_penetration(spec, shape, walls.volume, allowed, contour, control_point)
+    return pen.ok, "" if pen.ok else collision_message(pen, walls)
 
 
 ON_COLLISION = ("error", "shrink", "report")
 
 
-def _model_entry(entry, index, ct, labels, regions):
-    """One ``muscles`` entry: shape, fibers and (with labels) the penetration check, with the
-    entry's ``on_collision``: "error" (default) raises the named collision, "shrink" shrinks the
-    muscle to fit (sinew.shrink_to_fit) and raises if that cannot clear it, "report" builds it
-    anyway with the collision in the report. Returns (spec as built, fiber bundle, report item)."""
+def _model_entry(entry, index, ct, walls, vol):
+    """One ``muscles`` entry: its shape (fitted to the CT within ``walls``, or rotated), the
+    penetration check against the walls (and, for a rotated muscle, its allowed regions), then
+    its fibers, kept inside the cross-sections by the surface offset of the voxelization ``vol``.
+    ``on_collision``: "error" (default) raises the named collision, "shrink" shrinks the muscle
+    to fit (sinew.shrink_to_fit) and raises if that cannot clear it, "report" builds it anyway
+    with the collision in the report. The muscle then joins the walls. Returns (spec as built,
+    fiber bundle, report item)."""
     spec = build_muscle(entry, index, ct)
-    shape = _native.build_shape(spec)
+    where = f"muscles[{index}] '{spec.name}'"
+    wall_ids = walls.ids(entry, where, spec.name)
+    context = (ct, walls.volume, wall_ids)
+    shape = _native.build_shape(spec, *context)
     _native.check_inside_volume(spec.name, shape, ct)
-    item = {"name": spec.name}
-    if labels is not None:
+    item = {"name": spec.name, "shape": spec.shape}
+    if walls.labelled:
         on_collision = entry.get("on_collision", "error")
         if on_collision not in ON_COLLISION:
             raise SinewError(f"muscles[{index}]: on_collision must be one of {', '.join(ON_COLLISION)}")
-        allowed = _region_ids(entry.get("allowed_regions", ["muscle"]), regions,
-                              f"muscles[{index}] '{spec.name}' allowed_regions")
-        pen = _native.check_muscle_penetration(spec, shape, labels, allowed)
+        allowed = _allowed_ids(entry, spec, walls, wall_ids, where)
+        pen = _native.check_muscle_penetration(spec, shape, walls.volume, allowed)
         if not pen.ok and on_collision == "shrink":
-            fit = _native.shrink_to_fit(spec, labels, allowed)
+            fit = _native.shrink_to_fit(spec, walls.volume, allowed, 6, *context)
             drawn = float(np.mean(shape.half_width))
-            spec, pen, shape = fit.spec, fit.check, _native.build_shape(fit.spec)
+            spec, pen, shape = fit.spec, fit.check, _native.build_shape(fit.spec, *context)
             item["shrunk_to_fit"] = {"rounds": fit.rounds, "drawn_mean_half_width_mm": drawn}
-        message = collision_message(pen, {i: n for n, i in regions.items()}) if not pen.ok else ""
+        message = collision_message(pen, walls) if not pen.ok else ""
         item["penetration"] = {"ok": pen.ok, "colliding_stations": list(pen.colliding_stations),
                                "hit_labels": list(pen.hit_labels), "message": message}
         if not pen.ok and on_collision != "report":
             raise CollisionError(message, spec, pen)
+    vol = {**MUSCLE_VOLUME, **vol}
+    dims, A = _native.upsampled_space(ct, int(vol["upsample"]))
+    spec.surface_offset = _native.surface_offset(dims, A, float(vol["line_width_voxels"]), float(vol["sigma_voxels"]))
     fibers = _native.build_fibers(spec, shape)
+    others = [i for i in walls.muscles if walls.muscles[i] != spec.name]
+    if others:
+        touch = _native.check_muscle_penetration(spec, shape, walls.volume,
+                                                 sorted({0, *walls.regions.values()} | set(walls.muscles) - set(others)))
+        item["touches"] = sorted({walls.muscles[i] for i in touch.hit_labels if i in walls.muscles})
+    walls.add(shape, spec.name)
     item.update({
         "fiber_count": fibers.fiber_count,
         "stations": fibers.stations,
         "axis_length_mm": float(np.sum(np.linalg.norm(np.diff(shape.axis, axis=0), axis=1))),
         "mean_half_width_mm": float(np.mean(shape.half_width)),
+        "mean_depth_mm": float(np.mean(shape.depth)),
         "tendon_fraction": float(np.mean(fibers.tendon)),
     })
     return spec, fibers, item
@@ -241,7 +334,7 @@ def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volum
     native FiberBundle (for a preview), "spec": the MuscleSpec built (shrunk when on_collision
     is "shrink")}."""
     vol = _volume_settings({} if muscle_volume is None else muscle_volume)
-    spec, fibers, item = _model_entry(entry, 0, ct_volume, label_volume, regions)
+    spec, fibers, item = _model_entry(entry, 0, ct_volume, Walls(ct_volume, label_volume, regions), vol)
     mv, dims, A = _voxelize([fibers], ct_volume, vol)
     _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0], {},
                              io.source_name(ct_volume.source, os.path.dirname(os.path.abspath(vdb_path))))
@@ -297,10 +390,14 @@ def model_session_muscles(session, ct_volume, label_volume, base_dir, out_dir, f
 
     names = set()
     bundles = []
+    walls = Walls(ct_volume, label_volume, regions)
+    for index, entry in enumerate(entries):
+        if len(entries) > 1:
+            walls.outline(build_muscle(entry, index, ct_volume))
     t0 = time.perf_counter()
     for index, entry in enumerate(entries):
         try:
-            _, fibers, item = _model_entry(entry, index, ct_volume, label_volume, regions)
+            _, fibers, item = _model_entry(entry, index, ct_volume, walls, vol)
         except CollisionError as e:  # what the session can say instead (the UI offers its own)
             raise CollisionError(f'{e}; in muscles[{index}], "on_collision": "shrink" builds it narrower to fit, '
                                  f'"report" builds it as drawn, or name the region in "allowed_regions"',

@@ -63,6 +63,26 @@ const char* mode_name(TendonSettings::Mode m) {
   return "?";
 }
 
+CrossSectionShape parse_shape(const std::string& s) {
+  if (s == "fitted") return CrossSectionShape::Fitted;
+  if (s == "rotated") return CrossSectionShape::Rotated;
+  throw Error("cross-section shape must be 'fitted' or 'rotated', got '" + s + "'");
+}
+
+const char* shape_name(CrossSectionShape s) { return s == CrossSectionShape::Fitted ? "fitted" : "rotated"; }
+
+// build_shape's context from optional volumes (None: no CT, no walls).
+ShapeContext shape_context(const std::shared_ptr<Volume>& ct, const std::shared_ptr<Volume>& labels,
+                           const std::vector<int>& wall_ids) {
+  return ShapeContext{ct.get(), labels.get(), wall_ids};
+}
+
+py::list rows(const std::vector<std::vector<double>>& v) {
+  py::list out;
+  for (const auto& r : v) out.append(vec_array(r));
+  return out;
+}
+
 }  // namespace
 
 void bind_modeling(py::module_& m) {
@@ -73,6 +93,12 @@ void bind_modeling(py::module_& m) {
           py::dict muscle, tendon, volume;
           muscle["stations"] = spec.stations;
           muscle["fiber_count"] = spec.fiber_count;
+          muscle["shape"] = shape_name(spec.shape);
+          py::dict fit;
+          fit["reach"] = spec.fit.reach;
+          fit["tolerance"] = spec.fit.tolerance;
+          fit["smooth"] = spec.fit.smooth;
+          muscle["fit"] = fit;
           muscle["thickness"] = spec.thickness;
           muscle["fiber_extent"] = spec.fiber_extent;
           muscle["control_points"] = 0;  // fit_contour's: a count from the stroke's length
@@ -147,8 +173,20 @@ void bind_modeling(py::module_& m) {
       .def_readwrite("fraction", &TendonSettings::fraction)
       .def_readwrite("taper_radius", &TendonSettings::taper_radius);
 
+  py::class_<FitSettings>(m, "FitSettings", "How a fitted cross-section reads the context (sinew/muscle.h).")
+      .def(py::init([](double reach, double tolerance, int smooth) { return FitSettings{reach, tolerance, smooth}; }),
+           py::arg("reach") = FitSettings{}.reach, py::arg("tolerance") = FitSettings{}.tolerance,
+           py::arg("smooth") = FitSettings{}.smooth)
+      .def_readwrite("reach", &FitSettings::reach)
+      .def_readwrite("tolerance", &FitSettings::tolerance)
+      .def_readwrite("smooth", &FitSettings::smooth);
+
   py::class_<MuscleSpec>(m, "MuscleSpec", "Everything that defines one muscle; a value (copy() clones).")
       .def(py::init<>())
+      .def_property("shape", [](const MuscleSpec& s) { return shape_name(s.shape); },
+                    [](MuscleSpec& s, const std::string& v) { s.shape = parse_shape(v); })
+      .def_readwrite("fit", &MuscleSpec::fit)
+      .def_readwrite("surface_offset", &MuscleSpec::surface_offset)
       .def_readwrite("name", &MuscleSpec::name)
       .def_readwrite("contour_a", &MuscleSpec::contour_a)
       .def_readwrite("contour_b", &MuscleSpec::contour_b)
@@ -175,6 +213,9 @@ void bind_modeling(py::module_& m) {
   py::class_<MuscleShape>(m, "MuscleShape")
       .def_property_readonly("stations", &MuscleShape::stations)
       .def_property_readonly("axis", [](const MuscleShape& s) { return to_array<3>(s.axis); })
+      .def_property_readonly("centre", [](const MuscleShape& s) { return to_array<3>(s.centre); })
+      .def_property_readonly("depth_up", [](const MuscleShape& s) { return rows(s.depth_up); })
+      .def_property_readonly("depth_down", [](const MuscleShape& s) { return rows(s.depth_down); })
       .def_property_readonly("side_a", [](const MuscleShape& s) { return to_array<3>(s.side_a); })
       .def_property_readonly("side_b", [](const MuscleShape& s) { return to_array<3>(s.side_b); })
       .def_property_readonly("param_a", [](const MuscleShape& s) { return vec_array(s.param_a); })
@@ -201,7 +242,21 @@ void bind_modeling(py::module_& m) {
           for (int c = 0; c < 3; ++c) r(i, c) = s.surface.triangles[i][c];
         return a;
       });
-  m.def("build_shape", &build_shape, py::arg("spec"));
+  m.def("build_shape",
+        [](const MuscleSpec& spec, std::shared_ptr<Volume> ct, std::shared_ptr<Volume> labels,
+           const std::vector<int>& wall_ids) {
+          const ShapeContext context = shape_context(ct, labels, wall_ids);
+          py::gil_scoped_release release;
+          return build_shape(spec, context);
+        },
+        py::arg("spec"), py::arg("ct") = nullptr, py::arg("labels") = nullptr,
+        py::arg("wall_ids") = std::vector<int>{},
+        "The muscle's shape; a fitted one takes its cross-sections from the CT, never entering a voxel of "
+        "`labels` whose id is in wall_ids.");
+
+  m.def("mark_muscle", &mark_muscle, py::arg("shape"), py::arg("labels"), py::arg("id"),
+        py::call_guard<py::gil_scoped_release>(),
+        "Set `id` in every voxel of `labels` that the shape sweeps (in place): the muscle as a wall.");
 
   py::class_<FiberBundle>(m, "FiberBundle", "points: (fibers, stations, 3) world; tendon: (fibers, stations) 0/1.")
       .def(py::init([](const std::string& name, const py::array_t<double, py::array::c_style | py::array::forcecast>& pts,
@@ -253,8 +308,16 @@ void bind_modeling(py::module_& m) {
       .def_readonly("spec", &ShrinkResult::spec)
       .def_readonly("check", &ShrinkResult::check)
       .def_readonly("rounds", &ShrinkResult::rounds);
-  m.def("shrink_to_fit", &shrink_to_fit, py::arg("spec"), py::arg("labels"), py::arg("allowed_ids"),
-        py::arg("rounds") = 6, py::call_guard<py::gil_scoped_release>());
+  m.def("shrink_to_fit",
+        [](const MuscleSpec& spec, const Volume& labels, const std::vector<int>& allowed_ids, int rounds,
+           std::shared_ptr<Volume> ct, std::shared_ptr<Volume> wall_labels, const std::vector<int>& wall_ids) {
+          const ShapeContext context = shape_context(ct, wall_labels, wall_ids);
+          py::gil_scoped_release release;
+          return shrink_to_fit(spec, labels, allowed_ids, rounds, context);
+        },
+        py::arg("spec"), py::arg("labels"), py::arg("allowed_ids"), py::arg("rounds") = 6, py::arg("ct") = nullptr,
+        py::arg("wall_labels") = nullptr, py::arg("wall_ids") = std::vector<int>{},
+        "Shrink a colliding muscle to fit; ct, wall_labels and wall_ids are build_shape's.");
 
   py::class_<RegionContext>(m, "RegionContext")
       .def_readonly("voxel_count", &RegionContext::voxel_count)
@@ -342,6 +405,15 @@ void bind_modeling(py::module_& m) {
         py::arg("world_scale") = 1.0,
         "Write muscle, tendon, fiber_direction (+ label, ct, density) atomically; source: the CT as "
         "a reader of the file finds it; world_scale multiplies the transforms (0.001: mm to metres).");
+  m.def("surface_offset",
+        [](std::array<std::int64_t, 3> dims, const Eigen::Matrix4d& A, double width, double sigma, double inset) {
+          VoxelizeSettings v;
+          v.line_width_voxels = width, v.sigma_voxels = sigma;
+          return surface_offset(VoxelSpace{dims, A}, v, {inset});
+        },
+        py::arg("dims"), py::arg("index_to_world"), py::arg("line_width_voxels") = VoxelizeSettings{}.line_width_voxels,
+        py::arg("sigma_voxels") = VoxelizeSettings{}.sigma_voxels, py::arg("inset_voxels") = SurfaceSettings{}.inset_voxels,
+        "How far (world units) the muscle surface lies outside the fibers it wraps in this voxel space.");
   m.def("muscle_surface",
         [](const MuscleVolume& mv, const std::string& grid, double width, double sigma, double inset) {
           if (grid != "muscle" && grid != "tendon") throw Error("grid must be 'muscle' or 'tendon', got '" + grid + "'");

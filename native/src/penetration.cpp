@@ -33,25 +33,17 @@ struct Allowed {
 bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& ok, int i, double side,
                    PenetrationResult& res) {
   const double step = 0.5 * L.min_spacing();
-  const double w = sh.half_width[i], d = sh.depth[i];
-  const double r_max = std::max(w, d);
-  const int angles = std::max(8, int(std::ceil(M_PI * r_max / step)));
   const double a0 = side > 0 ? -0.5 * M_PI : 0.5 * M_PI;
-  // Work in index coordinates with the angles tabled: the inward search
+  // The half boundary swept, in index coordinates with the angles tabled: the inward search
   // below looks up thousands of points per station.
-  const Eigen::Vector3d c = L.index_of(sh.axis[i]), nw = L.index_dir(w * sh.normal[i]),
-                        bd = L.index_dir(d * sh.binormal[i]);
+  double r_max = 0.0;
+  for (int k = 0; k <= 16; ++k) r_max = std::max(r_max, sh.boundary_offset(i, a0 + M_PI * k / 16).norm());
+  const int angles = std::max(8, int(std::ceil(M_PI * r_max / step)));
+  const Eigen::Vector3d c = L.index_of(sh.centre[i]);
   thread_local std::vector<Eigen::Vector3d> dirs;
   dirs.resize(angles + 1);
-  // Angles by rotation recurrence: trigonometric calls would cost more than the lookups.
-  const double cd = std::cos(M_PI / angles), sd = std::sin(M_PI / angles);
-  double ca = std::cos(a0), sa = std::sin(a0);
-  for (int k = 0; k <= angles; ++k) {
-    dirs[k] = ca * nw + sa * bd;
-    const double c2 = ca * cd - sa * sd;
-    sa = sa * cd + ca * sd;
-    ca = c2;
-  }
+  for (int k = 0; k <= angles; ++k) dirs[k] = L.index_dir(sh.boundary_offset(i, a0 + M_PI * k / angles));
+  const double w = sh.half_width[i];
   auto index_point = [&](double r, int k) { return Eigen::Vector3d(c + r * dirs[k]); };
   auto point = [&](double r, int k) { return sh.cross_section_point(i, r, a0 + M_PI * k / angles); };
   res.stations.push_back(i);
@@ -136,7 +128,7 @@ PenetrationResult check_penetration(const MuscleSpec& spec, const MuscleShape& s
   PenetrationResult res;
   for (int i = 0; i < sh.stations(); ++i) {
     if (params[i] < sup.first || params[i] > sup.second) continue;
-    const double side = (side_pts[i] - sh.axis[i]).dot(sh.normal[i]) >= 0 ? 1.0 : -1.0;
+    const double side = (side_pts[i] - sh.centre[i]).dot(sh.normal[i]) >= 0 ? 1.0 : -1.0;
     check_station(sh, L, ok, i, side, res);
   }
   finish(spec, res);
@@ -165,7 +157,7 @@ PenetrationResult check_muscle_penetration(const MuscleSpec& spec, const MuscleS
 }
 
 ShrinkResult shrink_to_fit(const MuscleSpec& spec, const Volume& labels, const std::vector<int>& allowed_ids,
-                           int rounds) {
+                           int rounds, const ShapeContext& context) {
   if (rounds < 1) throw Error("shrink to fit: rounds must be >= 1");
   // The narrowest a cross-section is made (of its drawn half-width): a muscle squeezed thinner
   // than this is not the muscle the user drew, and its axis is what collides.
@@ -173,7 +165,7 @@ ShrinkResult shrink_to_fit(const MuscleSpec& spec, const Volume& labels, const s
   constexpr int kEase = 2;  // stations each side a shrink spreads to, so the refit has no notch
   ShrinkResult res{spec, {}, 0};
   for (;; ++res.rounds) {
-    const MuscleShape sh = build_shape(res.spec);
+    const MuscleShape sh = build_shape(res.spec, context);
     res.check = check_muscle_penetration(res.spec, sh, labels, allowed_ids);
     if (res.check.ok || res.rounds == rounds) return res;
     const int n = sh.stations();
@@ -187,8 +179,8 @@ ShrinkResult shrink_to_fit(const MuscleSpec& spec, const Volume& labels, const s
       double fi = 1.0;
       for (int j = std::max(0, i - kEase); j <= std::min(n - 1, i + kEase); ++j) fi = std::min(fi, f[j]);
       if (fi < 1.0) fi = std::max(kMinFraction, fi * margin);
-      a[i] = sh.axis[i] + fi * (sh.side_a[i] - sh.axis[i]);
-      b[i] = sh.axis[i] + fi * (sh.side_b[i] - sh.axis[i]);
+      a[i] = sh.centre[i] + fi * (sh.side_a[i] - sh.centre[i]);
+      b[i] = sh.centre[i] + fi * (sh.side_b[i] - sh.centre[i]);
     }
     res.spec.contour_a = fit_contour(res.spec.contour_a.plane, a, int(res.spec.contour_a.curve.control_points().size()),
                                      "the shrunk contour a of '" + spec.name + "'");

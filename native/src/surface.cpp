@@ -18,6 +18,11 @@ double surface_isovalue(const VoxelizeSettings& v, const SurfaceSettings& s) {
   return std::exp(-d * d / (2.0 * sigma * sigma));
 }
 
+double surface_offset(const VoxelSpace& space, const VoxelizeSettings& v, const SurfaceSettings& s) {
+  surface_isovalue(v, s);  // checks the inset
+  return (0.5 * v.line_width_voxels - s.inset_voxels) * space.index_to_world.topLeftCorner<3, 3>().colwise().norm().minCoeff();
+}
+
 TriangleMesh muscle_surface(const MuscleVolume& volume, MuscleGrid which, const VoxelizeSettings& v,
                             const SurfaceSettings& s) {
   const double iso = surface_isovalue(v, s);

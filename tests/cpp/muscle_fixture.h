@@ -30,6 +30,8 @@ inline MuscleSpec spindle(int fibers = 200, int stations = 64,
                                      {side_stroke(1.0, 60, 100.0, origin), side_stroke(-1.0, 60, 100.0, origin)}, 8);
   m.fiber_count = fibers;
   m.stations = stations;
+  m.shape = CrossSectionShape::Rotated;  // no CT around it to fit to
+  m.fiber_extent = 0.9;
   return m;
 }
 

@@ -134,9 +134,13 @@ TEST(LegCt, ContextAndPenetrationOnAThresholdedLabelVolume) {
   };
   MuscleSpec m = muscle_from_strokes("calf", plane, {side(1), side(-1)});
   m.stations = 21;
-  const MuscleShape sh = build_shape(m);
+  // Fitted to the CT around it, with every other region a wall.
+  const ShapeContext walls{&ct, &lab, {0, kFat, kBone, kSkin}};
+  const MuscleShape sh = build_shape(m, walls);
   check_inside_volume(m.name, sh, lab);
-  EXPECT_TRUE(check_muscle_penetration(m, sh, lab, {kMuscle}).ok);
+  const PenetrationResult clear = check_muscle_penetration(m, sh, lab, {kMuscle});
+  EXPECT_TRUE(clear.ok) << clear.message << " label " << (clear.hit_labels.empty() ? -9 : clear.hit_labels[0])
+                        << " depth " << sh.depth[0] << " centre " << sh.centre[0].transpose() << " p " << p.transpose();
 
   // ... and the same muscle moved onto the tibia fails, naming bone.
   std::int64_t bi = -1, bj = -1;
@@ -146,7 +150,7 @@ TEST(LegCt, ContextAndPenetrationOnAThresholdedLabelVolume) {
   ASSERT_GE(bi, 0) << "no bone in slice " << pk;
   const Eigen::Vector3d b = (ct.index_to_world * Eigen::Vector4d(double(bi), double(bj), double(pk), 1)).head<3>();
   const MuscleSpec pushed = translated(m, b - p);
-  const PenetrationResult r = check_muscle_penetration(pushed, build_shape(pushed), lab, {kMuscle});
+  const PenetrationResult r = check_muscle_penetration(pushed, build_shape(pushed, walls), lab, {kMuscle});
   EXPECT_FALSE(r.ok);
   EXPECT_GT(r.colliding_stations.size(), 10u);
   EXPECT_GT(std::count(r.hit_labels.begin(), r.hit_labels.end(), kBone), 0);

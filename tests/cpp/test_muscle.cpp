@@ -65,6 +65,7 @@ TEST(MuscleShape, SideDrawnBackwardsIsPairedStartToStart) {
   std::reverse(b.begin(), b.end());
   MuscleSpec m = muscle_from_strokes("m", z_plane(), {side_stroke(1.0), b}, 8);
   m.stations = 21;
+  m.shape = CrossSectionShape::Rotated;
   const MuscleShape sh = build_shape(m);
   for (int i = 0; i < sh.stations(); ++i) {
     EXPECT_NEAR(sh.axis[i].x(), 0.0, 1e-6);

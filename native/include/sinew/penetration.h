@@ -29,7 +29,7 @@ struct PenetrationResult {
   std::string message;
 };
 
-// Sweeps the contour vertex of each station about the medial axis (half a cross-section
+// Sweeps the contour vertex of each station about the station's centre, along its boundary (half a cross-section
 // boundary, the side of `contour`: 0 = a, 1 = b) and looks up every voxel it passes.
 // control_point >= 0 checks only the stations that control point of that contour moves
 // (its B-spline support); -1 checks all stations.
@@ -49,7 +49,8 @@ struct ShrinkResult {
   PenetrationResult check;  // of the returned spec
   int rounds = 0;           // shrink rounds done (0: nothing collided)
 };
+// `context` is build_shape's, for a fitted shape.
 ShrinkResult shrink_to_fit(const MuscleSpec& spec, const Volume& labels, const std::vector<int>& allowed_ids,
-                           int rounds = 6);
+                           int rounds = 6, const ShapeContext& context = {});
 
 }  // namespace sinew

@@ -30,6 +30,11 @@ enum class MuscleGrid { Muscle, Tendon };
 // the line width.
 double surface_isovalue(const VoxelizeSettings& voxelize, const SurfaceSettings& surface = {});
 
+// How far (world units) the surface lies outside the fibers it wraps: half the line width less
+// the inset, in the smallest voxel of `space` (the voxelization's). Fibers kept this far inside
+// their cross-sections (MuscleSpec::surface_offset) put the muscle's surface on the boundary.
+double surface_offset(const VoxelSpace& space, const VoxelizeSettings& voxelize, const SurfaceSettings& surface = {});
+
 // The surface of one grid of `volume` (voxelized with `voxelize`), quads split into triangles,
 // oriented outwards. Empty when the grid is (a muscle without tendon). One bundle per volume
 // gives one muscle's surface.
