@@ -405,6 +405,15 @@ void bind_modeling(py::module_& m) {
         py::arg("world_scale") = 1.0,
         "Write muscle, tendon, fiber_direction (+ label, ct, density) atomically; source: the CT as "
         "a reader of the file finds it; world_scale multiplies the transforms (0.001: mm to metres).");
+  m.def("surface_isovalue",
+        [](double width, double sigma, double inset) {
+          VoxelizeSettings v;
+          v.line_width_voxels = width, v.sigma_voxels = sigma;
+          return surface_isovalue(v, {inset});
+        },
+        py::arg("line_width_voxels") = VoxelizeSettings{}.line_width_voxels,
+        py::arg("sigma_voxels") = VoxelizeSettings{}.sigma_voxels, py::arg("inset_voxels") = SurfaceSettings{}.inset_voxels,
+        "The muscle grid's value on its surface (muscle_surface's isovalue) for these line settings.");
   m.def("surface_offset",
         [](std::array<std::int64_t, 3> dims, const Eigen::Matrix4d& A, double width, double sigma, double inset) {
           VoxelizeSettings v;

@@ -102,7 +102,8 @@ void finish(const MuscleSpec& spec, PenetrationResult& r) {
 void check_inside_volume(const std::string& name, const MuscleShape& shape, const Volume& volume) {
   const Eigen::Matrix4d inv = volume.index_to_world.inverse();
   for (int i = 0; i < shape.stations(); ++i)
-    for (const auto& p : shape.cross_sections[i]) {
+    for (const auto* side : {&shape.side_a, &shape.side_b}) {
+      const Eigen::Vector3d& p = (*side)[i];
       const Eigen::Vector3d x = inv.topLeftCorner<3, 3>() * p + inv.block<3, 1>(0, 3);
       for (int a = 0; a < 3; ++a)
         if (!(x[a] >= -0.5 && x[a] <= volume.dims[a] - 0.5))

@@ -23,6 +23,7 @@ def session(**muscle):
         "stations": 48,
         "fiber_count": 80,
         "tendon": {"mode": "rear", "fraction": 0.25},
+        "shape": "rotated",  # the paper's shape and its allowed_regions check; the fitted one: test_fitted_*
     }
     entry.update(muscle)
     return {
@@ -51,13 +52,14 @@ def hu_labels(ct):
 def test_bindings_give_numpy_geometry_and_sinew_errors():
     plane = sinew.SlicingPlane([0, 0, 0], [0, 0, 1], [1, 0, 0])
     spec = sinew.muscle_from_strokes("m", plane, [side(1, origin=(0, 0, 0)), side(-1, origin=(0, 0, 0))])
-    spec.stations, spec.fiber_count = 30, 25
+    spec.stations, spec.fiber_count, spec.shape = 30, 25, "rotated"
     shape = sinew.build_shape(spec)
     fibers = sinew.build_fibers(spec, shape)
     assert fibers.points.shape == (25, 30, 3)
     assert fibers.tendon.shape == (25, 30)
     assert shape.cross_sections.shape == (30, spec.ring_vertices, 3)
-    np.testing.assert_allclose(shape.axis, 0.5 * (shape.side_a + shape.side_b))
+    np.testing.assert_allclose(shape.centre, 0.5 * (shape.side_a + shape.side_b))
+    np.testing.assert_allclose(shape.axis, shape.centre, atol=1e-9)  # a symmetric section: its centroid
     np.testing.assert_allclose(shape.axis[:, 0], 0.0, atol=1e-6)
     assert shape.surface_triangles.max() == len(shape.surface_vertices) - 1
     with pytest.raises(sinew.SinewError, match="exactly two strokes"):
@@ -187,7 +189,7 @@ def test_context_plane_carries_a_muscle_that_fits_its_region():
     strokes = [np.array([plane.to_world([si, wi]) for si, wi in zip(s, w)]),
                np.array([plane.to_world([si, -wi]) for si, wi in zip(s, w)])]
     spec = sinew.muscle_from_strokes("inside", plane, strokes)
-    spec.thickness = 0.5
+    spec.thickness, spec.shape = 0.5, "rotated"
     shape = sinew.build_shape(spec)
     assert sinew.check_muscle_penetration(spec, shape, labels, [2]).ok
     wide = spec.scaled(3.0, ctx.centroid)
@@ -264,13 +266,15 @@ def test_model_muscle_writes_only_muscle_grids_and_refuses_a_collision_naming_it
         modeling.model_muscle(entry, ct, labels, regions, path, {"upsampel": 2})
 
 
-def test_collision_message_names_regions_outside_and_unclassified():
+def test_collision_message_names_regions_muscles_outside_and_unclassified():
     class Pen:
         message = "muscle 'm' leaves its allowed regions at 3 station(s)"
-        hit_labels = [3, -1, 0, 3, 9]
+        hit_labels = [3, -1, 0, 3, 9, modeling.MUSCLE_WALL_ID]
 
-    msg = modeling.collision_message(Pen(), {3: "bone"})
-    assert msg.endswith(": it runs into bone, outside the volume, region 9, unclassified")
+    walls = modeling.Walls(sinew.Volume(np.zeros((2, 2, 2), np.float32)), None, {"bone": 3})
+    walls.muscles[modeling.MUSCLE_WALL_ID] = "gluteus"
+    msg = modeling.collision_message(Pen(), walls)
+    assert msg.endswith(": it runs into bone, muscle 'gluteus', outside the volume, region 9, unclassified")
 
 
 def test_region_masks_vdb_carries_the_label_grid(tmp_path):

@@ -12,7 +12,8 @@
 
 namespace sinew {
 
-// Throws Error naming the muscle and station when a cross-section leaves the volume's box.
+// Throws Error naming the muscle and station when its strokes (the contours at the stations)
+// leave the volume's box; a cross-section reaching past it is clipped by the voxelization.
 void check_inside_volume(const std::string& name, const MuscleShape& shape, const Volume& volume);
 
 struct PenetrationResult {
