@@ -304,3 +304,49 @@ def test_region_masks_vdb_carries_the_label_grid(tmp_path):
     shifted[:3, 3] += 0.5  # half a voxel off: not the CT's grid
     with pytest.raises(sinew.SinewError, match="does not lie on the voxels"):
         io.placed_like(back, sinew.Volume(np.zeros((6, 5, 4), np.float32), shifted, ""))
+
+
+def test_fitted_muscle_is_refused_only_by_what_the_labels_are_certain_of(ct, tmp_path):
+    labels = hu_labels(ct)
+    origin = (181.0, 313.0, 380.0)  # in the calf, clear of the fibula
+    up = {"plane": {"origin": list(origin), "u": [0, 0, 1], "v": [1, 0, 0]},
+          "strokes": [side(1, origin=origin).tolist(), side(-1, origin=origin).tolist()]}
+    # The classification calls a band through the muscle skin (a wrong label): evidence, not a wall.
+    wrong = np.array(labels.values)
+    A = np.asarray(ct.index_to_world)
+    k = int(round((origin[2] + 50.0 - A[2, 3]) / A[2, 2]))
+    band = wrong[k - 3:k + 3]
+    band[band == 2] = 1
+    s = session(shape="fitted", **up)
+    report = modeling.model_session_muscles(s, ct, sinew.Volume(wrong, ct.index_to_world), str(tmp_path), "out")
+    m = report["muscles"][0]
+    assert m["shape"] == "fitted" and m["penetration"]["ok"]
+    # The paper's check, with muscle allowed, refuses the same strokes for the wrong label.
+    with pytest.raises(sinew.CollisionError, match="runs into skin"):
+        modeling.model_session_muscles(session(shape="rotated", allowed_regions=["muscle", 0], **up), ct,
+                                       sinew.Volume(wrong, ct.index_to_world), str(tmp_path), "rotated")
+    # The same muscle pushed into the tibia is refused, naming bone (a wall by default) ...
+    s = session(shape="fitted", translate=[0.0, -45.0, 0.0], **up)
+    with pytest.raises(sinew.CollisionError, match="runs into bone"):
+        modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out2")
+    # ... but walls are the session's to name: without bone among them it builds.
+    s["muscles"][0]["walls"] = []
+    assert modeling.model_session_muscles(s, ct, labels, str(tmp_path), "out3")["muscles"][0]["penetration"]["ok"]
+
+
+def test_fitted_muscles_of_a_session_are_bounded_by_each_other(ct, tmp_path):
+    # Two muscles drawn in the calf on parallel planes 8 mm apart (y = 313 and 305): alone, each
+    # reaches past the other's plane; in one session neither crosses the other's outline.
+    s = session(shape="fitted")
+    deep = dict(s["muscles"][0], name="deep", plane={"origin": [181.0, 305.0, 330.0], "u": [0, 0, 1], "v": [1, 0, 0]},
+                strokes=[(side(1) + [0, -8, 0]).tolist(), (side(-1) + [0, -8, 0]).tolist()])
+    s["muscles"].append(deep)
+
+    def fiber_y(session, out):
+        modeling.model_session_muscles(session, ct, None, str(tmp_path), out)
+        return {n: p[..., 1] for n, p, _ in modeling.read_fibers_json(str(tmp_path / out / "fibers.json"))}
+
+    alone = fiber_y(session(shape="fitted"), "alone")["soleus"]
+    assert alone.min() < 305.0  # the CT alone lets it reach past the deep one's plane
+    both = fiber_y(s, "both")
+    assert both["soleus"].min() > 305.0 and both["deep"].max() < 313.0
