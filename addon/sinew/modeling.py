@@ -174,8 +174,9 @@ class Walls:
 
     def ids(self, entry, where, name):
         """The wall ids for one ``muscles`` entry: its ``walls`` (default DEFAULT_WALLS, those the
-        session names) and every other muscle (their outlines, and the shapes of those modeled)."""
-        names = entry.get("walls", [w for w in DEFAULT_WALLS if w in self.regions])
+        session names and the entry does not allow) and every other muscle (their outlines, and the shapes of those modeled)."""
+        allowed = entry.get("allowed_regions", [])
+        names = entry.get("walls", [w for w in DEFAULT_WALLS if w in self.regions and w not in allowed])
         if not isinstance(names, list):
             raise SinewError(f"{where}: 'walls' must be a list of region names or ids")
         return _region_ids(names, self.regions, f"{where} walls") + [i for i, m in self.muscles.items() if m != name]

@@ -193,7 +193,7 @@ def clicked_labels(seed):
     budget = min(int(rng.integers(*U.CORRECTIONS, endpoint=True)), U.MAX_CLICKS - len(marks))
     marks += U.corrections(rng, data, user, labels, taken, budget)
     labels, _ = U.classify(data, marks, "default")
-    return labels, {r["name"]: r["id"] for r in data.regions}
+    return sinew.Volume(np.asarray(labels, np.float32), data.volume.index_to_world), {r["name"]: r["id"] for r in data.regions}
 
 
 def run_artist(seed, ct, seg, masks, shapes, scorer, with_labels, fit):

@@ -172,8 +172,12 @@ def test_a_refused_build_shows_where_and_shrink_to_fit_or_build_anyway_builds_it
     entry = dict(muscle_entry(plane, ct), on_collision="error")
     labels = label_object.label_volume(scene, ct)
     regions = {r.name: r.region_id for r in scene.sinew.regions}
-    spec = modeling.build_muscle(entry, 0, io.cached_volume(ct.sinew_ct.source))
-    assert sinew.check_muscle_penetration(spec, sinew.build_shape(spec), labels, [regions["muscle"]]).ok
+    ct_volume = io.cached_volume(ct.sinew_ct.source)
+    spec = modeling.build_muscle(entry, 0, ct_volume)
+    # The shrunk contours' fitted muscle clear of the walls (bone, air) it was refused for.
+    walls = [regions["bone"], regions["air"]]
+    shape = sinew.build_shape(spec, ct_volume, labels, walls)
+    assert sinew.check_muscle_penetration(spec, shape, labels, [i for i in regions.values() if i not in walls]).ok
 
     # Build anyway: the refused contours built as they were, the collisions reported.
     for c, points in zip((s.contour_a, s.contour_b), drawn):
