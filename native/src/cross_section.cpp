@@ -98,8 +98,8 @@ void fit_cross_sections(const MuscleSpec& spec, const ShapeContext& ctx, MuscleS
   if (ctx.labels && !ctx.wall_ids.empty()) labels = std::make_unique<LabelLookup>(*ctx.labels);
   auto wall = [&](const Eigen::Vector3d& p) {
     if (!labels) return false;
-    const int id = labels->at(p);
-    return std::find(ctx.wall_ids.begin(), ctx.wall_ids.end(), id) != ctx.wall_ids.end();
+    const int id = labels->at(p);  // -1 past the labels' edge: a wall too
+    return id < 0 || std::find(ctx.wall_ids.begin(), ctx.wall_ids.end(), id) != ctx.wall_ids.end();
   };
 
   const int n = sh.stations(), C = spec.ring_vertices / 2 + 1;
