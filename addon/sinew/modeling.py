@@ -21,7 +21,8 @@ from .parameters import MUSCLE, MUSCLE_VOLUME
 FIBERS_FORMAT = "sinew_fibers"
 FIBERS_VERSION = 1
 
-_MUSCLE_KEYS = {
+# The keys of a session's ``muscles`` entry (sinew.schema checks their values).
+MUSCLE_KEYS = {
     "name", "plane", "strokes", "contours", "control_points", "stations", "fiber_count", "shape", "fit",
     "thickness", "fiber_extent", "tendon", "allowed_regions", "walls", "on_collision", "translate",
 }
@@ -61,7 +62,7 @@ def build_muscle(entry, index, ct):
         raise SinewError(f"muscles[{index}] must be an object")
     name = entry.get("name", f"muscle_{index + 1}")
     where = f"muscles[{index}] '{name}'"
-    unknown = set(entry) - _MUSCLE_KEYS
+    unknown = set(entry) - MUSCLE_KEYS
     if unknown:
         raise SinewError(f"{where}: unknown keys {sorted(unknown)}")
     plane_d = entry.get("plane")
@@ -159,57 +160,71 @@ def read_fibers_json(path):
 
 class Walls:
     """What the muscles of one session may not enter: a label volume in the CT's geometry holding
-    the classification's labels (or none) and every muscle modeled so far under its own id
-    (MUSCLE_WALL_ID + n), so each muscle is bounded by those before it and two never overlap."""
+    the classification's labels (or none) and every muscle under its own id (MUSCLE_WALL_ID + n):
+    its drawn outline from the start, its shape once built. Each muscle's fit stops at all the
+    others, so two never overlap."""
 
     def __init__(self, ct, labels, regions):
+        self.ct = ct
         self.labelled = labels is not None
-        # The labels themselves until a muscle is marked in (a copy then: they are the user's).
-        self.volume = labels if self.labelled else _native.Volume(np.zeros(np.asarray(ct.values).shape, np.float32),
-                                                                   ct.index_to_world)
-        self._owned = not self.labelled
-        self.region_names = {i: n for n, i in regions.items()}
+        self.volume = labels  # the user's labels until a muscle is marked in (a copy then)
+        self._owned = False
         self.regions = regions
+        self.region_names = {i: n for n, i in regions.items()}
         self.muscles = {}  # wall id -> muscle name
 
-    def ids(self, entry, where, name):
-        """The wall ids for one ``muscles`` entry: its ``walls`` (default DEFAULT_WALLS, those the
-        session names and the entry does not allow) and every other muscle (their outlines, and the shapes of those modeled)."""
+    def _region_walls(self, entry, where):
+        """The entry's ``walls`` (default DEFAULT_WALLS, those the session names and the entry's
+        allowed_regions does not list) as ids."""
         allowed = entry.get("allowed_regions", [])
         names = entry.get("walls", [w for w in DEFAULT_WALLS if w in self.regions and w not in allowed])
         if not isinstance(names, list):
             raise SinewError(f"{where}: 'walls' must be a list of region names or ids")
-        return _region_ids(names, self.regions, f"{where} walls") + [i for i, m in self.muscles.items() if m != name]
+        return _region_ids(names, self.regions, f"{where} walls")
 
-    def _own(self):
-        if not self._owned:
-            self.volume = _native.Volume(np.array(self.volume.values), self.volume.index_to_world)
-            self._owned = True
+    def ids(self, entry, where, name):
+        """Every wall id of one ``muscles`` entry: its region walls and the other muscles."""
+        return self._region_walls(entry, where) + [i for i, m in self.muscles.items() if m != name]
 
-    def _id(self, name):
-        for i, m in self.muscles.items():
-            if m == name:
-                return i
-        wall_id = MUSCLE_WALL_ID + len(self.muscles)
-        self.muscles[wall_id] = name
-        return wall_id
-
-    def outline(self, spec):
-        """Marks what the muscle's strokes enclose on its plane, before any muscle is fitted: the
-        strokes win inside their outline, so no muscle fitted earlier may take it."""
-        flat = spec.copy()
-        flat.shape, flat.thickness = "rotated", 1e-6
-        self._own()
-        _native.mark_muscle(_native.build_shape(flat), self.volume, float(self._id(spec.name)))
+    def allowed(self, entry, spec, where):
+        """What the penetration check lets the muscle occupy: a fitted muscle everything but its
+        region walls (labels are evidence; only what is certain refuses a build; other muscles
+        bound its fit but never refuse it), the paper's rotated one its ``allowed_regions``
+        (default muscle) and the other muscles."""
+        if spec.shape == "fitted":
+            return sorted({0, *self.regions.values(), *self.muscles} - set(self._region_walls(entry, where)))
+        return _region_ids(entry.get("allowed_regions", ["muscle"]), self.regions, f"{where} allowed_regions") + \
+            sorted(self.muscles)
 
     def name(self, i):
         if i in self.muscles:
             return f"muscle '{self.muscles[i]}'"
         return "outside the volume" if i < 0 else self.region_names.get(i, "unclassified" if i == 0 else f"region {i}")
 
+    def _mark(self, shape, name, in_plane):
+        """Marks the muscle in; returns the other muscles whose voxels it took."""
+        if not self._owned:
+            self.volume = _native.Volume(np.zeros(np.asarray(self.ct.values).shape, np.float32) if self.volume is None
+                                         else np.array(self.volume.values), self.ct.index_to_world)
+            self._owned = True
+        wall_id = next((i for i, m in self.muscles.items() if m == name), MUSCLE_WALL_ID + len(self.muscles))
+        self.muscles[wall_id] = name
+        taken = _native.mark_muscle(shape, self.volume, float(wall_id), in_plane)
+        return sorted(self.muscles[i] for i in taken if i in self.muscles)
+
+    def outline(self, spec):
+        """Marks what the muscle's strokes enclose on its plane, before any muscle is fitted: the
+        strokes win inside their outline, so no muscle fitted earlier may take it."""
+        flat = spec.copy()
+        flat.shape = "rotated"  # the chord between the strokes is the same for every shape
+        self._mark(_native.build_shape(flat), spec.name, True)
+
     def add(self, shape, name):
-        self._own()
-        _native.mark_muscle(shape, self.volume, float(self._id(name)))
+        """Marks the built muscle in; returns the muscles it touches (whose outline or shape it
+        took voxels of: heads drawn into one tendon, say)."""
+        if all(m == name for m in self.muscles.values()):
+            return []  # no other muscle in the session: nothing to touch, nothing reads it after
+        return self._mark(shape, name, False)
 
 
 def collision_message(pen, walls):
@@ -219,19 +234,6 @@ def collision_message(pen, walls):
     return f"{pen.message}: it runs into {', '.join(hit)}"
 
 
-def _allowed_ids(entry, spec, walls, wall_ids, where):
-    """What the penetration check lets a muscle occupy: for a fitted muscle everything but its
-    region walls (labels are evidence; only what is certain refuses a build), for the paper's
-    rotated one its ``allowed_regions`` (default muscle) or, without labels, anything. Other
-    muscles never refuse a build: they bound its fit, and where the drawn outlines themselves
-    overlap (heads joining one tendon) the report says so (``touches``)."""
-    muscles = set(walls.muscles)
-    if spec.shape == "fitted" or not walls.labelled:
-        present = {0, *walls.regions.values(), *muscles}  # every id the wall volume can hold
-        return sorted(present - (set(wall_ids) - muscles)) or [-2]  # -2: no id, so everything collides
-    return _region_ids(entry.get("allowed_regions", ["muscle"]), walls.regions, f"{where} allowed_regions") + sorted(muscles)
-
-
 def check_edit(entry, contour, control_point, ct, labels, regions):
     """Whether moving one control point (contour 0 = a, 1 = b) to where ``entry`` has it keeps
     the muscle clear of what it may not enter: only the stations that point moves are swept, so
@@ -239,10 +241,9 @@ def check_edit(entry, contour, control_point, ct, labels, regions):
     spec = build_muscle(entry, 0, ct)
     walls = Walls(ct, labels, regions)
     where = f"'{spec.name}'"
-    wall_ids = walls.ids(entry, where, spec.name)
-    shape = _native.build_shape(spec, ct, walls.volume, wall_ids)
-    allowed = _allowed_ids(entry, spec, walls, wall_ids, where)
-    pen = _native.check_penetration(spec, shape, walls.volume, allowed, contour, control_point)
+    shape = _native.build_shape(spec, ct, walls.volume, walls.ids(entry, where, spec.name))
+    pen = _native.check_penetration(spec, shape, walls.volume, walls.allowed(entry, spec, where), contour,
+                                    control_point)
     return pen.ok, "" if pen.ok else collision_message(pen, walls)
 
 
@@ -259,8 +260,7 @@ def _model_entry(entry, index, ct, walls, vol):
     fiber bundle, report item)."""
     spec = build_muscle(entry, index, ct)
     where = f"muscles[{index}] '{spec.name}'"
-    wall_ids = walls.ids(entry, where, spec.name)
-    context = (ct, walls.volume, wall_ids)
+    context = (ct, walls.volume, walls.ids(entry, where, spec.name))
     shape = _native.build_shape(spec, *context)
     _native.check_inside_volume(spec.name, shape, ct)
     item = {"name": spec.name, "shape": spec.shape}
@@ -268,7 +268,7 @@ def _model_entry(entry, index, ct, walls, vol):
         on_collision = entry.get("on_collision", "error")
         if on_collision not in ON_COLLISION:
             raise SinewError(f"muscles[{index}]: on_collision must be one of {', '.join(ON_COLLISION)}")
-        allowed = _allowed_ids(entry, spec, walls, wall_ids, where)
+        allowed = walls.allowed(entry, spec, where)
         pen = _native.check_muscle_penetration(spec, shape, walls.volume, allowed)
         if not pen.ok and on_collision == "shrink":
             fit = _native.shrink_to_fit(spec, walls.volume, allowed, 6, *context)
@@ -284,12 +284,9 @@ def _model_entry(entry, index, ct, walls, vol):
     dims, A = _native.upsampled_space(ct, int(vol["upsample"]))
     spec.surface_offset = _native.surface_offset(dims, A, float(vol["line_width_voxels"]), float(vol["sigma_voxels"]))
     fibers = _native.build_fibers(spec, shape)
-    others = [i for i in walls.muscles if walls.muscles[i] != spec.name]
-    if others:
-        touch = _native.check_muscle_penetration(spec, shape, walls.volume,
-                                                 sorted({0, *walls.regions.values()} | set(walls.muscles) - set(others)))
-        item["touches"] = sorted({walls.muscles[i] for i in touch.hit_labels if i in walls.muscles})
-    walls.add(shape, spec.name)
+    touches = walls.add(shape, spec.name)
+    if touches:
+        item["touches"] = touches
     item.update({
         "fiber_count": fibers.fiber_count,
         "stations": fibers.stations,

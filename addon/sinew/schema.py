@@ -13,7 +13,7 @@ from .errors import SessionError, SpecError
 from .exports import KINDS as EXPORT_KINDS
 from .fields import boolean, integer, mapping, number, points, sequence, string, vec3
 from .io import WORLD_SCALE
-from .modeling import ON_COLLISION
+from .modeling import MUSCLE_KEYS, ON_COLLISION
 from .transfer import resolve_spec
 
 SCHEMA_VERSION = 1
@@ -72,14 +72,17 @@ CLASSIFICATION_FIELDS = {
     "brush_radius_px": _range(0.0, MAX_BRUSH_RADIUS_PX),
 }
 CAMERA_KEYS = {"type", "origin", "look_at", "up", "fov_deg", "ortho_scale", "size", "space"}
-MUSCLE_KEYS = {"name", "plane", "strokes", "contours", "control_points", "stations", "fiber_count",
-               "thickness", "fiber_extent", "tendon", "allowed_regions", "on_collision", "translate"}
 MUSCLE_FIELDS = {
     "control_points": _count(0, 64),
     "stations": _count(2, 4096),
     "fiber_count": _count(1, 100000),
     "thickness": _range(1e-3, 100.0),
     "fiber_extent": _range(1e-3, 1.0),
+}
+FIT_FIELDS = {
+    "reach": _range(1e-3, 100.0),
+    "tolerance": _range(1e-3, 100.0),
+    "smooth": _count(0, 1000),
 }
 TENDON_FIELDS = {
     "mode": lambda v, f: string(v, f, ("rear", "both", "taper", "none")),
@@ -278,12 +281,17 @@ def _check_muscle(entry, field, region_names):
             check(entry[key], f"{field}.{key}")
     if "tendon" in entry:
         _fields(entry["tendon"], f"{field}.tendon", TENDON_FIELDS)
-    for k, r in enumerate(sequence(entry.get("allowed_regions", []), f"{field}.allowed_regions")):
-        if not isinstance(r, str):
-            integer(r, f"{field}.allowed_regions[{k}]", 0, 255)
-        elif r not in region_names:  # found here, not after a classification
-            raise SpecError(f"{field}.allowed_regions[{k}]",
-                            f"no region named '{r}' (regions: {', '.join(sorted(region_names)) or 'none'})")
+    if "shape" in entry:
+        string(entry["shape"], f"{field}.shape", ("fitted", "rotated"))
+    if "fit" in entry:
+        _fields(entry["fit"], f"{field}.fit", FIT_FIELDS)
+    for key in ("allowed_regions", "walls"):
+        for k, r in enumerate(sequence(entry.get(key, []), f"{field}.{key}")):
+            if not isinstance(r, str):
+                integer(r, f"{field}.{key}[{k}]", 0, 255)
+            elif r not in region_names:  # found here, not after a classification
+                raise SpecError(f"{field}.{key}[{k}]",
+                                f"no region named '{r}' (regions: {', '.join(sorted(region_names)) or 'none'})")
     if "on_collision" in entry:
         string(entry["on_collision"], f"{field}.on_collision", ON_COLLISION)
     if "translate" in entry:

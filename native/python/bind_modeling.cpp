@@ -254,9 +254,10 @@ void bind_modeling(py::module_& m) {
         "The muscle's shape; a fitted one takes its cross-sections from the CT, never entering a voxel of "
         "`labels` whose id is in wall_ids.");
 
-  m.def("mark_muscle", &mark_muscle, py::arg("shape"), py::arg("labels"), py::arg("id"),
+  m.def("mark_muscle", &mark_muscle, py::arg("shape"), py::arg("labels"), py::arg("id"), py::arg("in_plane") = false,
         py::call_guard<py::gil_scoped_release>(),
-        "Set `id` in every voxel of `labels` that the shape sweeps (in place): the muscle as a wall.");
+        "Set `id` in every voxel of `labels` that the shape sweeps (in_plane: its chord in the slicing plane), "
+        "in place: the muscle as a wall. Returns {other non-zero id: voxels it took}.");
 
   py::class_<FiberBundle>(m, "FiberBundle", "points: (fibers, stations, 3) world; tendon: (fibers, stations) 0/1.")
       .def(py::init([](const std::string& name, const py::array_t<double, py::array::c_style | py::array::forcecast>& pts,

@@ -6,6 +6,7 @@
 #include <sinew/muscle.h>
 
 #include <algorithm>
+#include <map>
 
 #include <cmath>
 
@@ -152,10 +153,11 @@ MuscleShape build_shape(const MuscleSpec& spec, const ShapeContext& context) {
   return sh;
 }
 
-void mark_muscle(const MuscleShape& shape, Volume& labels, float id) {
+std::map<int, std::size_t> mark_muscle(const MuscleShape& shape, Volume& labels, float id, bool in_plane) {
   if (labels.values.size() != labels.voxel_count() || labels.values.empty()) throw Error("mark_muscle: the volume is empty");
   const Eigen::Matrix4d to_index = labels.index_to_world.inverse();
   const double step = 0.5 * labels.spacing().minCoeff();
+  std::map<int, std::size_t> overwritten;
   auto mark = [&](const Eigen::Vector3d& p) {
     const Eigen::Vector3d x = (to_index * p.homogeneous()).head<3>();
     std::int64_t v[3];
@@ -163,31 +165,34 @@ void mark_muscle(const MuscleShape& shape, Volume& labels, float id) {
       v[a] = std::llround(x[a]);
       if (!(v[a] >= 0 && v[a] < labels.dims[a])) return;
     }
-    labels.values[labels.index(v[0], v[1], v[2])] = id;
+    float& value = labels.values[labels.index(v[0], v[1], v[2])];
+    if (value != id && value != 0.0f) ++overwritten[int(std::lround(value))];
+    value = id;
   };
   const int n = shape.stations();
   double extent = 0.0;
   for (int i = 0; i < n; ++i)
     for (int k = 0; k < 16; ++k) extent = std::max(extent, shape.boundary_offset(i, M_PI * k / 8).norm());
-  const int angles = std::max(8, int(std::ceil(2.0 * M_PI * extent / step)));
+  // In the plane the section is the chord between the strokes: its two ends, at angles 0 and pi.
+  const int angles = in_plane ? 2 : std::max(8, int(std::ceil(2.0 * M_PI * extent / step)));
   const int radii = std::max(1, int(std::ceil(extent / step)));
   std::vector<Eigen::Vector3d> ring0(angles), ring1(angles);
   for (int i = 0; i + 1 < n; ++i) {
-    const int j = std::min(i + 1, n - 1);
     for (int k = 0; k < angles; ++k) {
       ring0[k] = shape.boundary_offset(i, 2.0 * M_PI * k / angles);
-      ring1[k] = shape.boundary_offset(j, 2.0 * M_PI * k / angles);
+      ring1[k] = shape.boundary_offset(i + 1, 2.0 * M_PI * k / angles);
     }
-    const int sub = std::max(1, int(std::ceil((shape.centre[j] - shape.centre[i]).norm() / step)));
+    const int sub = std::max(1, int(std::ceil((shape.centre[i + 1] - shape.centre[i]).norm() / step)));
     for (int t = 0; t <= sub; ++t) {
       const double f = double(t) / sub;
-      const Eigen::Vector3d c = (1 - f) * shape.centre[i] + f * shape.centre[j];
+      const Eigen::Vector3d c = (1 - f) * shape.centre[i] + f * shape.centre[i + 1];
       for (int k = 0; k < angles; ++k) {
         const Eigen::Vector3d b = (1 - f) * ring0[k] + f * ring1[k];
         for (int r = 0; r <= radii; ++r) mark(c + (double(r) / radii) * b);
       }
     }
   }
+  return overwritten;
 }
 
 FiberBundle build_fibers(const MuscleSpec& spec, const MuscleShape& shape) {

@@ -7,6 +7,8 @@ import pytest
 import sinew
 from sinew import modeling
 
+from conftest import ROOT
+
 
 def side(sign, n=40, length=100.0, origin=(181.0, 313.0, 330.0)):
     s = np.linspace(0.0, length, n)
@@ -350,3 +352,15 @@ def test_fitted_muscles_of_a_session_are_bounded_by_each_other(ct, tmp_path):
     assert alone.min() < 305.0  # the CT alone lets it reach past the deep one's plane
     both = fiber_y(s, "both")
     assert both["soleus"].min() > 305.0 and both["deep"].max() < 313.0
+
+
+def test_a_session_file_takes_the_shape_its_fit_and_walls():
+    from sinew.schema import check_session
+    from sinew.session import load_session
+
+    s, _ = load_session(os.path.join(ROOT, "data", "demo", "leg_session.json"))
+    s["muscles"][0].update(shape="rotated", fit={"reach": 1.5, "tolerance": 3.0, "smooth": 2}, walls=["bone"])
+    check_session(s)
+    ct = sinew.read_volume(os.path.join(ROOT, "data", "demo", s["volume"]["path"]))
+    spec = modeling.build_muscle(s["muscles"][0], 0, ct)
+    assert spec.shape == "rotated" and (spec.fit.reach, spec.fit.tolerance, spec.fit.smooth) == (1.5, 3.0, 2)

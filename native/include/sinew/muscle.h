@@ -10,6 +10,7 @@
 
 #include <array>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -37,7 +38,7 @@ enum class CrossSectionShape {
 struct FitSettings {
   double reach = 2.0;      // the farthest a section reaches out of the plane, in the muscle's widest half-width
   double tolerance = 2.5;  // the muscle's values: median +- tolerance * robust spread (at least 10 units)
-  int smooth = 3;          // stations each side whose reach is the median and mean of a station's
+  int smooth = 3;          // a station's reach: the median, then the mean, over this many stations each side
 };
 
 // Everything that defines one muscle; muscles are values built from this.
@@ -113,8 +114,10 @@ struct MuscleShape {
 MuscleShape build_shape(const MuscleSpec& spec, const ShapeContext& context = {});
 
 // Sets `id` in every voxel of `labels` (any geometry) that the shape's cross-sections sweep,
-// sampled at half the voxel spacing: how a muscle becomes a wall for the ones modeled after it.
-void mark_muscle(const MuscleShape& shape, Volume& labels, float id);
+// sampled at half the voxel spacing (in_plane: only their chord in the slicing plane, between
+// the strokes): how a muscle becomes a wall for the ones modeled after it. Returns how many
+// voxels of each other non-zero id it took.
+std::map<int, std::size_t> mark_muscle(const MuscleShape& shape, Volume& labels, float id, bool in_plane = false);
 
 // A fiber bundle: fiber f's vertex at station i is points[f * stations + i].
 struct FiberBundle {
