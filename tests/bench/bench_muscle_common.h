@@ -19,6 +19,7 @@ inline MuscleSpec spindle(const Eigen::Vector3d& origin, double length, int fibe
   m.fiber_count = fibers;
   m.stations = stations;
   m.thickness = 0.8;
+  m.shape = CrossSectionShape::Rotated;  // no CT around it (bench_cross_section fits one)
   return m;
 }
 
