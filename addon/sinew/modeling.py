@@ -158,6 +158,13 @@ def read_fibers_json(path):
             for m in doc["muscles"]]
 
 
+def wall_names(entry, regions):
+    """The regions (names or ids) a fitted muscle never enters: the entry's ``walls``, by default
+    those of DEFAULT_WALLS that ``regions`` (name -> id) holds and its allowed_regions does not list."""
+    allowed = entry.get("allowed_regions", [])
+    return entry.get("walls", [w for w in DEFAULT_WALLS if w in regions and w not in allowed])
+
+
 class Walls:
     """What the muscles of one session may not enter: a label volume in the CT's geometry holding
     the classification's labels (or none) and every muscle under its own id (MUSCLE_WALL_ID + n):
@@ -174,10 +181,8 @@ class Walls:
         self.muscles = {}  # wall id -> muscle name
 
     def _region_walls(self, entry, where):
-        """The entry's ``walls`` (default DEFAULT_WALLS, those the session names and the entry's
-        allowed_regions does not list) as ids."""
-        allowed = entry.get("allowed_regions", [])
-        names = entry.get("walls", [w for w in DEFAULT_WALLS if w in self.regions and w not in allowed])
+        """The entry's region walls as ids."""
+        names = wall_names(entry, self.regions)
         if not isinstance(names, list):
             raise SinewError(f"{where}: 'walls' must be a list of region names or ids")
         return _region_ids(names, self.regions, f"{where} walls")
@@ -322,7 +327,7 @@ def _volume_report(mv, dims, A):
     }
 
 
-def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volume=None):
+def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volume=None, neighbours=()):
     """One muscle, as the add-on builds it after each edit: ``entry`` is a ``muscles`` entry
     (see model_session_muscles), ``regions`` maps names to ids. A collision with the label
     volume (unless on_collision is "report") raises CollisionError naming the station and the
@@ -330,9 +335,19 @@ def model_muscle(entry, ct_volume, label_volume, regions, vdb_path, muscle_volum
     (the CT and labels are shown by their own objects). Returns {"muscle": report item,
     "muscle_volume": dims, voxel_size, active_voxels, tendon_voxels, bytes, "fibers": the
     native FiberBundle (for a preview), "spec": the MuscleSpec built (shrunk when on_collision
-    is "shrink")}."""
+    is "shrink")}. ``neighbours``: the other muscles beside it as (entry, built) pairs: every
+    one's outline bounds this muscle's fit, and a built one's fitted shape as well."""
     vol = _volume_settings({} if muscle_volume is None else muscle_volume)
-    spec, fibers, item = _model_entry(entry, 0, ct_volume, Walls(ct_volume, label_volume, regions), vol)
+    walls = Walls(ct_volume, label_volume, regions)
+    if neighbours:
+        for i, (e, _) in enumerate([(entry, False), *neighbours]):
+            walls.outline(build_muscle(e, i, ct_volume))
+        for i, (e, built) in enumerate(neighbours, start=1):
+            if built:
+                spec = build_muscle(e, i, ct_volume)
+                ids = walls.ids(e, f"neighbour '{spec.name}'", spec.name)
+                walls.add(_native.build_shape(spec, ct_volume, walls.volume, ids), spec.name)
+    spec, fibers, item = _model_entry(entry, 0, ct_volume, walls, vol)
     mv, dims, A = _voxelize([fibers], ct_volume, vol)
     _native.write_muscle_vdb(vdb_path, mv, None, None, {}, [fibers.name], [0.0, 1.0], {},
                              io.source_name(ct_volume.source, os.path.dirname(os.path.abspath(vdb_path))))

@@ -12,7 +12,8 @@ iliopsoas, left and right; 3 mm voxels) are traced by simulated artists, each dr
   - the muscles modeled one after another in a random order, as one session would, everything
     else at Sinew's defaults.
 Each shape ("rotated", the paper's; "fitted", the default) is built from the same strokes, its
-fibers voxelized at `--upsample` (default 3: 1 mm lines of 7 voxels), and the muscle grid at the
+fibers voxelized at `--upsample` (default 3: 1 mm voxels on this 3 mm CT, lines 7 mm wide), and the
+muscle grid at the
 surface's isovalue scored against the mask at the CT's voxels: Dice, volume ratio (modeled /
 mask) and thickness ratio (extent along the mask's thinnest axis, 2 sqrt(3) standard deviations).
 `--labels clicks` first classifies the CT from a simulated user's clicks
@@ -38,7 +39,7 @@ sys.path.insert(0, os.environ.get("SINEW_ADDON_DIR") or os.path.join(ROOT, "buil
 sys.path.insert(0, HERE)
 
 import sinew  # noqa: E402
-from sinew import CollisionError, modeling  # noqa: E402
+from sinew import modeling  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(ROOT), "shared", "data", "totalseg_abdomen")
 MUSCLES = {80: "gluteus_maximus_left", 81: "gluteus_maximus_right", 82: "gluteus_medius_left",
@@ -143,19 +144,20 @@ def thickness(points, thin_axis):
 class Scorer:
     """Voxelizes one muscle's fibers, and scores the muscle grid against its mask."""
 
-    def __init__(self, ct, upsample):
+    def __init__(self, ct, upsample, tmp):
         self.ct = ct
+        self.tmp = tmp
         self.dims, self.A = sinew.upsampled_space(ct, upsample)
         self.upsample = upsample
         vol = modeling.MUSCLE_VOLUME
         self.iso = sinew.surface_isovalue(float(vol["line_width_voxels"]), float(vol["sigma_voxels"]))
-        self.tmp = tempfile.mkdtemp(prefix="sinew_fidelity_")
 
     def muscle_mask(self, bundle):
         """The CT's voxels at least half of whose fine voxels the muscle grid holds."""
         vol = modeling.MUSCLE_VOLUME
         mv = sinew.voxelize_fibers([bundle], self.dims, self.A, float(vol["line_width_voxels"]),
                                    float(vol["sigma_voxels"]), 0)
+        # The grid comes back dense through a VDB file: the binding reads voxels one by one only.
         path = os.path.join(self.tmp, "m.vdb")
         sinew.write_muscle_vdb(path, mv)
         g = sinew.read_vdb(path, "muscle")
@@ -217,7 +219,7 @@ def run_artist(seed, ct, seg, masks, shapes, scorer, with_labels, fit):
             try:
                 _, bundle, item = modeling._model_entry({**e, "shape": shape}, i, ct, walls,
                                                           {"upsample": scorer.upsample})
-            except (CollisionError, sinew.SinewError) as err:  # refused: a collision, or a section out of the CT
+            except sinew.SinewError as err:  # refused: a collision (CollisionError), or strokes outside the CT
                 res[e["name"]] = {"dice": 0.0, "volume_ratio": 0.0, "thickness_ratio": 0.0, "refused": str(err)}
                 continue
             r = scorer.score(bundle, masks[mid][1])
@@ -265,9 +267,10 @@ def main():
     for mid in MUSCLES:
         m = sv == mid
         masks[mid] = (sinew.Volume(m.astype(np.float32), seg.index_to_world), m)
-    scorer = Scorer(ct, args.upsample)
-    results = [run_artist(args.seed + a, ct, seg, masks, shapes, scorer, args.labels == "clicks", json.loads(args.fit))
-               for a in range(args.artists)]
+    with tempfile.TemporaryDirectory(prefix="sinew_fidelity_") as tmp:
+        scorer = Scorer(ct, args.upsample, tmp)
+        results = [run_artist(args.seed + a, ct, seg, masks, shapes, scorer, args.labels == "clicks",
+                              json.loads(args.fit)) for a in range(args.artists)]
     table = summarise(results, shapes)
     for shape, t in table.items():
         print(f"{shape:8s} mean Dice {t['mean_dice']:.3f}  min {t['min_dice']:.3f}  volume x{t['mean_volume_ratio']:.2f}"

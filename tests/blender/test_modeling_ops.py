@@ -474,3 +474,41 @@ def test_contours_need_two_strokes_and_build_needs_contours(classified):
     assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
     assert control_points(plane.sinew_muscle.contour_a)[0][1] == pytest.approx(5.0, abs=1e-3)
     assert len([o for o in scene.objects if "sinew_contour" in o]) == 2
+
+
+def test_a_build_is_bounded_by_the_muscles_on_the_other_planes(classified, tmp_path):
+    """Two muscles drawn alike on parallel planes 2 mm apart: built in the panel, the second's
+    fitted cross-sections stop at the first, which they reach through when built alone."""
+    scene, ct = classified
+    first = add_plane(scene, ct)
+    annotate(scene, plane_strokes(first, ts=(4.5, 9.5)))  # 5 mm wide: a fit reaches 5 mm each side
+    s = first.sinew_muscle
+    s.fiber_count, s.stations, s.upsample = 40, 32, 2
+    assert bpy.ops.sinew.contours_from_strokes() == {"FINISHED"}
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    assert bpy.ops.sinew.clone_muscle() == {"FINISHED"}
+    second = bpy.context.active_object
+    assert second != first and second.sinew_muscle.is_slicing_plane
+    normal = first.matrix_world.to_3x3().col[2].normalized()
+    second.location += normal * 0.002  # 2 mm (Blender metres) along the planes' normal
+    bpy.context.view_layer.update()
+
+    from sinew import io, modeling
+    from sinew.blender import label_object
+    from sinew.blender.scene_queries import region_ids
+    from sinew.blender.session_io import muscle_entry
+    to_mm = mm_to_world(ct).inverted()
+    origin, n_mm = np.array(to_mm @ first.matrix_world.translation), np.array(normal)
+
+    def past_first(points_mm):  # how far the fibers reach past the first plane (mm)
+        return -float(((np.asarray(points_mm).reshape(-1, 3) - origin) @ n_mm).min())
+
+    alone = modeling.model_muscle(muscle_entry(second, ct), io.cached_volume(ct.sinew_ct.source),
+                                  label_object.label_volume(scene, ct), region_ids(scene), str(tmp_path / "alone.vdb"),
+                                  {"upsample": 2})
+    assert past_first(alone["fibers"].points) > 1.0  # alone it reaches through the first muscle
+    bpy.context.view_layer.objects.active = second
+    assert bpy.ops.sinew.build_muscle() == {"FINISHED"}
+    fibers = second.sinew_muscle.fibers_object
+    assert past_first([tuple(to_mm @ (fibers.matrix_world @ p.co.xyz)) for sp in fibers.data.splines
+                       for p in sp.points]) < -0.5  # bounded: it stays on its side of the first

@@ -10,6 +10,7 @@ import gpu
 from gpu_extras.batch import batch_for_shader
 from mathutils import Vector
 
+from .. import modeling
 from . import contours
 from .ct_object import mm_to_world
 from .scene_queries import region_by_id, region_ids, require_plane, slicing_planes
@@ -66,6 +67,12 @@ def allowed_regions(plane_obj, scene):
         return [r if isinstance(r, str) else getattr(region_by_id(scene, r), "name", str(r)) for r in kept]
     r = region_by_id(scene, plane_obj.sinew_muscle.region_id)
     return [r.name] if r else []
+
+
+def wall_regions(plane_obj, scene):
+    """The regions the plane's fitted muscle never enters (sinew.modeling.wall_names)."""
+    entry = {**json.loads(plane_obj.get(SESSION_KEYS, "{}")), "allowed_regions": allowed_regions(plane_obj, scene)}
+    return modeling.wall_names(entry, {r.name: r.region_id for r in scene.sinew.regions})
 
 
 def set_allowed_regions(plane_obj, names):

@@ -384,8 +384,13 @@ class SINEW_OT_build_muscle(bpy.types.Operator):
         try:
             refused = [contours.control_points(c) for c in contours.require_contours(plane_obj)]
             entry = dict(muscle_entry(plane_obj, ct), on_collision=self.on_collision.lower())
+            # The muscles on the other planes bound this one: their outlines, and the built ones' shapes.
+            neighbours = [(muscle_entry(o, ct), o.sinew_muscle.volume_object is not None)
+                          for o in slicing_planes(context.scene) if o != plane_obj
+                          and o.sinew_muscle.contour_a is not None and o.sinew_muscle.contour_b is not None]
             result = modeling.model_muscle(entry, ct_volume, labels, region_ids(context.scene), vdb,
-                                           {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels})
+                                           {"upsample": s.upsample, "line_width_voxels": s.line_width_voxels},
+                                           neighbours)
         except REPORTED as e:
             back = "; the contours are back where they were last accepted" if contours.restore_accepted(plane_obj) else ""
             fixes = ""

@@ -231,9 +231,13 @@ class SINEW_PT_model(SidebarPanel, bpy.types.Panel):
         layout.operator("sinew.edit_contour", icon="CURVE_BEZCURVE")
         col = layout.column(align=True)
         for key in MUSCLE_KEYS:
-            col.prop(s, key)
+            if key != "thickness" or s.shape == "rotated":  # fitted sections take their depth from the CT
+                col.prop(s, key)
         row = layout.row(align=True)
-        row.label(text="Allowed: " + ", ".join(collisions.allowed_regions(obj, context.scene)))
+        if s.shape == "fitted":  # only the walls refuse a fitted muscle; allowing one takes it off them
+            row.label(text="Walls: " + (", ".join(map(str, collisions.wall_regions(obj, context.scene))) or "none"))
+        else:
+            row.label(text="Allowed: " + ", ".join(collisions.allowed_regions(obj, context.scene)))
         row.operator_menu_enum("sinew.toggle_allowed_region", "region", text="", icon="DOWNARROW_HLT")
         layout.operator("sinew.build_muscle", icon="PLAY")
         found = collisions.collisions(obj)

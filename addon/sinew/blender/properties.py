@@ -40,7 +40,7 @@ class SinewCTSettings(bpy.types.PropertyGroup):
 
 # The muscle parameters a slicing plane carries, as the panel shows them (the session's
 # `muscles` entry and `muscle_volume` name them the same, see docs/modeling.md).
-MUSCLE_KEYS = ("stations", "fiber_count", "thickness", "fiber_extent", "tendon_mode", "tendon_fraction",
+MUSCLE_KEYS = ("shape", "stations", "fiber_count", "thickness", "fiber_extent", "tendon_mode", "tendon_fraction",
                "taper_radius", "upsample", "line_width_voxels")
 
 
@@ -77,8 +77,12 @@ class SinewMuscleSettings(bpy.types.PropertyGroup):
     stations: bpy.props.IntProperty(name="Stations", default=MUSCLE["stations"], min=4, max=2048,
                                     description="Cross-sections along the medial axis")
     fiber_count: bpy.props.IntProperty(name="Fibers", default=MUSCLE["fiber_count"], min=1, max=20000)
+    shape: bpy.props.EnumProperty(name="Cross-sections", default=MUSCLE["shape"], items=[
+        ("fitted", "Fitted", "Out of the plane each side takes the shape of the CT around it, up to the walls "
+                             "and the other muscles"),
+        ("rotated", "Rotated", "The paper's: the contours rotated about the axis, as deep as Thickness says")])
     thickness: bpy.props.FloatProperty(name="Thickness", default=MUSCLE["thickness"], min=0.05, max=5.0,
-                                       description="Out-of-plane depth over in-plane half-width")
+                                       description="Rotated cross-sections: out-of-plane depth over in-plane half-width")
     fiber_extent: bpy.props.FloatProperty(name="Fiber extent", default=MUSCLE["fiber_extent"], min=0.05, max=1.0,
                                           description="Fibers fill this share of the cross-section's radius")
     tendon_mode: bpy.props.EnumProperty(name="Tendon", default=_TENDON["mode"], items=[

@@ -33,7 +33,7 @@ def muscle_entry(plane_obj, ct_obj):
         "name": s.muscle_name,
         "plane": {"origin": plane.origin.tolist(), "u": plane.u.tolist(), "v": plane.v.tolist()},
         "contours": points,
-        "stations": s.stations, "fiber_count": s.fiber_count, "thickness": s.thickness,
+        "shape": s.shape, "stations": s.stations, "fiber_count": s.fiber_count, "thickness": s.thickness,
         "fiber_extent": s.fiber_extent,
         "tendon": {"mode": s.tendon_mode, "fraction": s.tendon_fraction, "taper_radius": s.taper_radius},
         "allowed_regions": [s.region_id],
@@ -100,8 +100,8 @@ def muscles_into_scene(context, session, ct_obj, specs):
         obj = slicing_plane.add_plane_object(context, ct_obj, plane, every.min(axis=0) - margin,
                                              every.max(axis=0) + margin, region_id, spec.name)
         s = obj.sinew_muscle
-        s.stations, s.fiber_count, s.thickness, s.fiber_extent = (spec.stations, spec.fiber_count, spec.thickness,
-                                                                   spec.fiber_extent)
+        s.shape, s.stations, s.fiber_count, s.thickness, s.fiber_extent = (spec.shape, spec.stations, spec.fiber_count,
+                                                                            spec.thickness, spec.fiber_extent)
         s.tendon_mode, s.tendon_fraction, s.taper_radius = spec.tendon.mode, spec.tendon.fraction, spec.tendon.taper_radius
         grid = session.get("muscle_volume", {})
         s.upsample = int(grid.get("upsample", s.upsample))
@@ -109,7 +109,8 @@ def muscles_into_scene(context, session, ct_obj, specs):
         for side, cp in zip("AB", cps):
             contours.add_contour(context, obj, side, cp)
         # What the panel does not hold comes back when the session is saved again.
-        obj[SESSION_KEYS] = json.dumps({k: entry[k] for k in ("allowed_regions", "on_collision") if k in entry})
+        obj[SESSION_KEYS] = json.dumps({k: entry[k] for k in ("allowed_regions", "walls", "fit", "on_collision")
+                                        if k in entry})
         slicing_plane.try_show_slice(context, obj, ct_obj)  # not classified yet: Update slice after classifying
 
 
