@@ -196,8 +196,8 @@ class Walls:
         region walls (labels are evidence; only what is certain refuses a build; other muscles
         bound its fit but never refuse it), the paper's rotated one its ``allowed_regions``
         (default muscle) and the other muscles."""
-        if spec.shape == "fitted":
-            return sorted({0, *self.regions.values(), *self.muscles} - set(self._region_walls(entry, where)))
+        if spec.shape == "fitted":  # -1, past the CT: its sections are clipped there
+            return sorted({-1, 0, *self.regions.values(), *self.muscles} - set(self._region_walls(entry, where)))
         return _region_ids(entry.get("allowed_regions", ["muscle"]), self.regions, f"{where} allowed_regions") + \
             sorted(self.muscles)
 

@@ -30,7 +30,9 @@ struct Allowed {
 };
 
 // Checks station i on one side (sign +1: the side of the normal). Returns true when clear.
-bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& ok, int i, double side,
+// depth (world units) > 0: a boundary point collides only where the region it lies in is not
+// allowed this far inside the boundary too.
+bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& ok, int i, double side, double depth,
                    PenetrationResult& res) {
   const double step = 0.5 * L.min_spacing();
   const double a0 = side > 0 ? -0.5 * M_PI : 0.5 * M_PI;
@@ -50,7 +52,10 @@ bool check_station(const MuscleShape& sh, const LabelLookup& L, const Allowed& o
   int hit_k = -1, hit_label = 0;
   for (int k = 0; k <= angles && hit_k < 0; ++k) {
     const int id = L.at_index(index_point(1.0, k));
-    if (!ok(id)) hit_k = k, hit_label = id;
+    if (ok(id)) continue;
+    const double length = (point(1.0, k) - sh.centre[i]).norm();
+    if (depth > 0 && length > 0 && L.at_index(index_point(std::max(0.0, 1.0 - depth / length), k)) != id) continue;
+    hit_k = k, hit_label = id;
   }
   if (hit_k < 0) {
     res.safe_half_width.push_back(w);
@@ -97,6 +102,14 @@ void finish(const MuscleSpec& spec, PenetrationResult& r) {
   r.message = s.str();
 }
 
+// How deep a wall must reach into a muscle to refuse it. A fitted muscle's sections already
+// stop at the walls, so what touches its boundary there is a wall's edge voxel, partial volume
+// a classification is not sure of (the strokes win inside their outline); a wall reaching a
+// voxel into it is the artist's stroke across it.
+double wall_depth(const MuscleSpec& spec, const LabelLookup& L) {
+  return spec.shape == CrossSectionShape::Fitted ? L.min_spacing() : 0.0;
+}
+
 }  // namespace
 
 void check_inside_volume(const std::string& name, const MuscleShape& shape, const Volume& volume) {
@@ -130,7 +143,7 @@ PenetrationResult check_penetration(const MuscleSpec& spec, const MuscleShape& s
   for (int i = 0; i < sh.stations(); ++i) {
     if (params[i] < sup.first || params[i] > sup.second) continue;
     const double side = (side_pts[i] - sh.centre[i]).dot(sh.normal[i]) >= 0 ? 1.0 : -1.0;
-    check_station(sh, L, ok, i, side, res);
+    check_station(sh, L, ok, i, side, wall_depth(spec, L), res);
   }
   finish(spec, res);
   return res;
@@ -143,8 +156,8 @@ PenetrationResult check_muscle_penetration(const MuscleSpec& spec, const MuscleS
   PenetrationResult res;
   for (int i = 0; i < sh.stations(); ++i) {
     PenetrationResult side;
-    const bool a = check_station(sh, L, ok, i, 1.0, side);
-    const bool b = check_station(sh, L, ok, i, -1.0, side);
+    const bool a = check_station(sh, L, ok, i, 1.0, wall_depth(spec, L), side);
+    const bool b = check_station(sh, L, ok, i, -1.0, wall_depth(spec, L), side);
     res.stations.push_back(i);
     res.safe_half_width.push_back(std::min(side.safe_half_width[0], side.safe_half_width[1]));
     if (a && b) continue;

@@ -173,6 +173,7 @@ class Scorer:
         return coarse >= 0.5, float(fine.sum()) / u ** 3
 
     def score(self, bundle, ref):
+        """(scores, the modeled muscle's CT voxels)."""
         model, volume_voxels = self.muscle_mask(bundle)
         A = np.asarray(self.ct.index_to_world)
         inter = np.logical_and(model, ref).sum()
@@ -181,7 +182,7 @@ class Scorer:
         _, axes, _ = principal_axes(ref_pts)
         model_pts = world_points(model, A)
         th = thickness(model_pts, axes[:, 2]) / thickness(ref_pts, axes[:, 2]) if len(model_pts) > 3 else 0.0
-        return {"dice": float(dice), "volume_ratio": volume_voxels / float(ref.sum()), "thickness_ratio": float(th)}
+        return {"dice": float(dice), "volume_ratio": volume_voxels / float(ref.sum()), "thickness_ratio": float(th)}, model
 
 
 def clicked_labels(seed):
@@ -198,7 +199,9 @@ def clicked_labels(seed):
     return sinew.Volume(np.asarray(labels, np.float32), data.volume.index_to_world), {r["name"]: r["id"] for r in data.regions}
 
 
-def run_artist(seed, ct, seg, masks, shapes, scorer, with_labels, fit):
+def run_artist(seed, ct, seg, masks, shapes, scorer, with_labels, fit, models=None):
+    """One artist's scores per shape and muscle; `models` (a dict), when given, gets each shape's
+    muscles as a label volume (muscle n at 1 + n in the artist's order) and the references'."""
     rng = np.random.default_rng(seed)
     order = list(rng.permutation(sorted(MUSCLES)))
     entries = []
@@ -208,7 +211,13 @@ def run_artist(seed, ct, seg, masks, shapes, scorer, with_labels, fit):
             entries.append({"name": MUSCLES[mid], "fit": fit, **tr})
     labels, regions = clicked_labels(seed) if with_labels else (None, {})
     out = {"seed": int(seed), "order": [MUSCLES[m] for m in order]}
+    if models is not None:
+        models["reference"] = np.zeros(masks[order[0]][1].shape, np.uint8)
+        for i, e in enumerate(entries):
+            models["reference"][masks[next(k for k, n in MUSCLES.items() if n == e["name"])][1]] = 1 + i
     for shape in shapes:
+        if models is not None:
+            models[shape] = np.zeros_like(models["reference"])
         walls = modeling.Walls(ct, labels, regions)
         for i, e in enumerate(entries):
             walls.outline(modeling.build_muscle(e, i, ct))
@@ -222,11 +231,35 @@ def run_artist(seed, ct, seg, masks, shapes, scorer, with_labels, fit):
             except sinew.SinewError as err:  # refused: a collision (CollisionError), or strokes outside the CT
                 res[e["name"]] = {"dice": 0.0, "volume_ratio": 0.0, "thickness_ratio": 0.0, "refused": str(err)}
                 continue
-            r = scorer.score(bundle, masks[mid][1])
+            r, voxels = scorer.score(bundle, masks[mid][1])
             r["seconds"] = time.perf_counter() - t
+            if models is not None:
+                models[shape][voxels] = 1 + i
             res[e["name"]] = r
         out[shape] = res
     return out
+
+
+def plot_slices(path, hu, models, slices):
+    """The CT's axial slices with each muscle's outline, reference beside each shape (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(len(slices), len(models), figsize=(5 * len(models), 4.6 * len(slices)), squeeze=False)
+    for row, k in zip(axes, slices):
+        for ax, (name, lab) in zip(row, models.items()):
+            ax.imshow(np.clip(hu[k], -200, 300), cmap="gray", origin="lower")
+            for i in range(1, int(lab.max()) + 1):
+                if (lab[k] == i).any():
+                    ax.contour(lab[k] == i, levels=[0.5], colors=[plt.cm.tab10(i % 10)], linewidths=1.2, origin="lower")
+            if name != "reference":
+                ax.contour(models["reference"][k] > 0, levels=[0.5], colors="white", linewidths=0.5,
+                           linestyles="dotted", origin="lower")
+            ax.set_title(f"{name}, axial slice {k}")
+            ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=60)
+    plt.close(fig)
 
 
 def summarise(results, shapes):
@@ -258,6 +291,7 @@ def main():
     ap.add_argument("--upsample", type=int, default=3)
     ap.add_argument("--fit", default="{}", help='the entries\' "fit" (JSON), to measure its settings')
     ap.add_argument("--out")
+    ap.add_argument("--slices", help="PNG of the first artist's muscles on axial slices (reference dotted white)")
     args = ap.parse_args()
     shapes = args.shapes.split(",")
     ct = sinew.read_volume(os.path.join(DATA, "example_ct.nii.gz"))
@@ -269,8 +303,11 @@ def main():
         masks[mid] = (sinew.Volume(m.astype(np.float32), seg.index_to_world), m)
     with tempfile.TemporaryDirectory(prefix="sinew_fidelity_") as tmp:
         scorer = Scorer(ct, args.upsample, tmp)
+        models = {} if args.slices else None
         results = [run_artist(args.seed + a, ct, seg, masks, shapes, scorer, args.labels == "clicks",
-                              json.loads(args.fit)) for a in range(args.artists)]
+                              json.loads(args.fit), models if a == 0 else None) for a in range(args.artists)]
+    if args.slices:  # the hip joints, the iliac crests, the kidneys
+        plot_slices(args.slices, np.asarray(ct.values), models, (20, 45, 75))
     table = summarise(results, shapes)
     for shape, t in table.items():
         print(f"{shape:8s} mean Dice {t['mean_dice']:.3f}  min {t['min_dice']:.3f}  volume x{t['mean_volume_ratio']:.2f}"

@@ -140,6 +140,35 @@ TEST(FittedCrossSection, TwoTouchingSlabsShareTheirBoundaryAndNeverOverlap) {
   EXPECT_LT(double(both), 0.05 * double(in_a));  // at most the shared boundary's voxels
 }
 
+TEST(FittedCrossSection, AWallRefusesOnlyWhereItReachesAVoxelIntoTheMuscle) {
+  // A slab of muscle whose strokes run at x = +-20 mm; the labels put bone (4) at x = 20 only
+  // (an edge voxel the stroke lies on: the classification's partial volume), then from 17 mm
+  // (a bone the strokes are drawn across).
+  const Volume ct = phantom([](const Eigen::Vector3d& p) {
+    return std::abs(p.x()) <= 30.0 && std::abs(p.y()) <= 6.0 ? kMuscle : kFat;
+  });
+  auto labels_with_bone_from = [&](double x0) {
+    Volume lab(ct.dims, 0.0f);
+    lab.index_to_world = ct.index_to_world;
+    for (std::int64_t k = 0; k < ct.dims[2]; ++k)
+      for (std::int64_t j = 0; j < ct.dims[1]; ++j)
+        for (std::int64_t i = 0; i < ct.dims[0]; ++i) {
+          const double x = double(i) - 50.0;
+          lab.values[lab.index(i, j, k)] = x >= x0 && x <= 20.0 ? 4.0f : 2.0f;
+        }
+    return lab;
+  };
+  const MuscleSpec m = straight_muscle(20.0);
+  for (const auto& [x0, refused] : {std::pair{20.0, false}, std::pair{17.0, true}}) {
+    const Volume lab = labels_with_bone_from(x0);
+    const MuscleShape sh = build_shape(m, {&ct, &lab, {4}});
+    EXPECT_EQ(check_muscle_penetration(m, sh, lab, {0, 2}).ok, !refused) << "bone from x = " << x0;
+    MuscleSpec rotated = m;
+    rotated.shape = CrossSectionShape::Rotated;  // the paper's check refuses even the edge voxel
+    EXPECT_FALSE(check_muscle_penetration(rotated, build_shape(rotated), lab, {0, 2}).ok);
+  }
+}
+
 TEST(FittedCrossSection, WithoutACtItIsAnErrorAndTheRotatedShapeNeedsNone) {
   MuscleSpec m = straight_muscle(10.0);
   EXPECT_THROW(build_shape(m), Error);

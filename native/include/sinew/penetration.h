@@ -33,7 +33,9 @@ struct PenetrationResult {
 // Sweeps the contour vertex of each station about the station's centre, along its boundary (half a cross-section
 // boundary, the side of `contour`: 0 = a, 1 = b) and looks up every voxel it passes.
 // control_point >= 0 checks only the stations that control point of that contour moves
-// (its B-spline support); -1 checks all stations.
+// (its B-spline support); -1 checks all stations. A fitted muscle (whose sections already stop
+// at the walls) collides only where the region hit reaches a label voxel inside its boundary
+// too: a wall's edge voxel, partial volume, does not refuse it.
 PenetrationResult check_penetration(const MuscleSpec& spec, const MuscleShape& shape, const Volume& labels,
                                     const std::vector<int>& allowed_ids, int contour, int control_point);
 // Both sides at every station.
