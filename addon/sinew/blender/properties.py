@@ -77,7 +77,7 @@ class SinewMuscleSettings(bpy.types.PropertyGroup):
     stations: bpy.props.IntProperty(name="Stations", default=MUSCLE["stations"], min=4, max=2048,
                                     description="Cross-sections along the medial axis")
     fiber_count: bpy.props.IntProperty(name="Fibers", default=MUSCLE["fiber_count"], min=1, max=20000)
-    shape: bpy.props.EnumProperty(name="Cross-sections", default=MUSCLE["shape"], items=[
+    shape: bpy.props.EnumProperty(name="Shape", default=MUSCLE["shape"], items=[
         ("fitted", "Fitted", "Out of the plane each side takes the shape of the CT around it, up to the walls "
                              "and the other muscles"),
         ("rotated", "Rotated", "The paper's: the contours rotated about the axis, as deep as Thickness says")])
