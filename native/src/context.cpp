@@ -163,10 +163,8 @@ std::vector<float> sample_plane(const Volume& volume, const SlicingPlane& plane,
       const Eigen::Vector2d st(lo.x() + (c + 0.5) * (hi.x() - lo.x()) / width,
                                lo.y() + (r + 0.5) * (hi.y() - lo.y()) / height);
       const Eigen::Vector3d p = (to_index * plane.to_world(st).homogeneous()).head<3>();
-      bool inside = true;
-      for (int a = 0; a < 3; ++a) inside = inside && p[a] >= -0.5 && p[a] <= double(volume.dims[a]) - 0.5;
       float& o = out[std::size_t(r) * width + c];
-      if (!inside) o = outside;
+      if (!volume.contains_index(p)) o = outside;
       else if (nearest) {
         std::int64_t i[3];
         for (int a = 0; a < 3; ++a) i[a] = std::clamp<std::int64_t>(std::llround(p[a]), 0, volume.dims[a] - 1);

@@ -16,6 +16,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace sinew::detail {
@@ -39,19 +40,18 @@ double median(std::vector<double> v) {
 
 // The muscle's values: the CT on the plane between the strokes (their inner 80 %, clear of the
 // partial-volume voxels at the outline), median +- tolerance times the robust spread (MAD).
-ValueWindow muscle_values(const MuscleShape& sh, const Volume& ct, const Eigen::Matrix4d& to_index,
-                          double tolerance) {
+ValueWindow muscle_values(const std::string& who, const MuscleShape& sh, const Volume& ct,
+                          const Eigen::Matrix4d& to_index, double tolerance) {
   std::vector<double> v;
   for (int i = 0; i < sh.stations(); ++i)
     for (int q = -4; q <= 4; ++q) {
       const Eigen::Vector3d p = sh.centre[i] + 0.2 * q * sh.half_width[i] * sh.normal[i];
       const Eigen::Vector3d x = (to_index * p.homogeneous()).head<3>();
-      bool inside = true;
-      for (int a = 0; a < 3; ++a) inside = inside && x[a] >= -0.5 && x[a] <= ct.dims[a] - 0.5;
-      const double value = inside ? trilinear(ct, x) : std::numeric_limits<double>::quiet_NaN();
+      const double value = ct.contains_index(x) ? trilinear(ct, x) : std::numeric_limits<double>::quiet_NaN();
       if (std::isfinite(value)) v.push_back(value);
     }
-  if (v.empty()) throw Error("the strokes lie outside the CT: no value between them to fit the cross-sections to");
+  if (v.empty())
+    throw Error(who + ": the CT has no finite value between its strokes to fit the cross-sections to");
   const double m = median(v);
   for (double& x : v) x = std::abs(x - m);
   const double spread = std::max(kMinSpread, 1.4826 * median(v));
@@ -93,7 +93,7 @@ void fit_cross_sections(const MuscleSpec& spec, const ShapeContext& ctx, MuscleS
   const Volume& ct = *ctx.ct;
   if (ct.values.size() != ct.voxel_count() || ct.values.empty()) throw Error(who + ": the CT is empty");
   const Eigen::Matrix4d to_index = ct.index_to_world.inverse();
-  const ValueWindow window = muscle_values(sh, ct, to_index, fit.tolerance);
+  const ValueWindow window = muscle_values(who, sh, ct, to_index, fit.tolerance);
   std::unique_ptr<LabelLookup> labels;
   if (ctx.labels && !ctx.wall_ids.empty()) labels = std::make_unique<LabelLookup>(*ctx.labels);
   auto wall = [&](const Eigen::Vector3d& p) {
@@ -126,9 +126,7 @@ void fit_cross_sections(const MuscleSpec& spec, const ShapeContext& ctx, MuscleS
         for (double y = step; y <= reach; y += step) {
           const Eigen::Vector3d p = base + y * dir;
           const Eigen::Vector3d x = (to_index * p.homogeneous()).head<3>();
-          bool inside = true;
-          for (int a = 0; a < 3; ++a) inside = inside && x[a] >= -0.5 && x[a] <= ct.dims[a] - 0.5;
-          if (!inside || wall(p)) {
+          if (!ct.contains_index(x) || wall(p)) {
             limit[s][i][c] = y - step;  // the last sample clear of it
             break;
           }

@@ -117,11 +117,9 @@ void check_inside_volume(const std::string& name, const MuscleShape& shape, cons
   for (int i = 0; i < shape.stations(); ++i)
     for (const auto* side : {&shape.side_a, &shape.side_b}) {
       const Eigen::Vector3d& p = (*side)[i];
-      const Eigen::Vector3d x = inv.topLeftCorner<3, 3>() * p + inv.block<3, 1>(0, 3);
-      for (int a = 0; a < 3; ++a)
-        if (!(x[a] >= -0.5 && x[a] <= volume.dims[a] - 0.5))
-          throw Error("muscle '" + name + "' lies outside the volume at station " + std::to_string(i) +
-                      " near " + fmt(p) + "; draw its strokes inside the CT");
+      if (!volume.contains_index(inv.topLeftCorner<3, 3>() * p + inv.block<3, 1>(0, 3)))
+        throw Error("muscle '" + name + "' lies outside the volume at station " + std::to_string(i) + " near " +
+                    fmt(p) + "; draw its strokes inside the CT");
     }
 }
 

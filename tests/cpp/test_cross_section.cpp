@@ -10,6 +10,8 @@
 
 #include <cmath>
 #include <functional>
+#include <limits>
+#include <string>
 
 namespace sinew {
 namespace {
@@ -172,6 +174,14 @@ TEST(FittedCrossSection, AWallRefusesOnlyWhereItReachesAVoxelIntoTheMuscle) {
 TEST(FittedCrossSection, WithoutACtItIsAnErrorAndTheRotatedShapeNeedsNone) {
   MuscleSpec m = straight_muscle(10.0);
   EXPECT_THROW(build_shape(m), Error);
+  // A CT of NaN has no muscle values to fit to: an error naming the muscle, not a crash.
+  const Volume nan_ct = phantom([](const Eigen::Vector3d&) { return std::numeric_limits<float>::quiet_NaN(); });
+  try {
+    build_shape(m, {&nan_ct});
+    ADD_FAILURE() << "a CT without a finite value was fitted to";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("muscle 'm'"), std::string::npos) << e.what();
+  }
   m.shape = CrossSectionShape::Rotated;
   EXPECT_NO_THROW(build_shape(m));
 }

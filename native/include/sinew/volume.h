@@ -37,6 +37,12 @@ struct Volume {
   }
   float at(std::int64_t i, std::int64_t j, std::int64_t k) const { return values[index(i, j, k)]; }
   Eigen::Vector3d spacing() const;  // lengths of the affine's columns
+  // Whether index coordinates x lie within the voxels' extent (centres at integers, +-0.5).
+  bool contains_index(const Eigen::Vector3d& x) const {
+    for (int a = 0; a < 3; ++a)
+      if (!(x[a] >= -0.5 && x[a] <= double(dims[a]) - 0.5)) return false;
+    return true;
+  }
   Eigen::Vector3d origin() const { return index_to_world.block<3, 1>(0, 3); }
   // Smallest and largest finite value (NaN and infinite voxels are skipped); {0, 0} when empty.
   // Throws Error when no voxel is finite: no window or background can be derived from it.
