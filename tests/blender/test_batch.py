@@ -76,8 +76,9 @@ def test_batch_renders_labels_and_muscles(addon, small_ct, tmp_path):
 def test_batch_refuses_a_muscle_that_leaves_its_region_unless_the_session_says(small_ct, tmp_path):
     """Headless, a muscle whose side runs into the bone is refused (exit 2, nothing rendered);
     on_collision "shrink" builds it narrower, clear of the bone."""
-    # Side a at x = 122.5 mm: inside the bone (r < 4 mm about x = 120).
-    doc = labeled_muscle_session(small_ct, 122.5, 128.5)
+    # Side a at x = 121 mm: 3 mm into the bone (r < 4 mm about x = 120; a fitted muscle is refused
+    # where a wall reaches a voxel inside it, not for a classification's edge voxel).
+    doc = labeled_muscle_session(small_ct, 121.0, 128.5)
     session = tmp_path / "s.json"
     session.write_text(json.dumps(doc))
     r = run_batch(session)

@@ -120,8 +120,9 @@ def test_plane_contours_and_a_muscle_whose_edit_into_bone_is_refused(classified)
     assert [tuple(p) for p in accepted] == pytest.approx(control_points(a))
     mtime = os.stat(vdb).st_mtime_ns
 
-    # A control point of contour A dragged into the bone (t = 1 mm off the axis): refused.
-    a.data.splines[0].points[3].co = (0.0, 1.0, 0.0, 1.0)
+    # A control point of contour A dragged across the axis: the contour runs through the bone (a
+    # fitted muscle is refused where a wall reaches a voxel into it, not for its edge voxel).
+    a.data.splines[0].points[3].co = (0.0, -3.0, 0.0, 1.0)
     with pytest.raises(RuntimeError, match=r"refused: .*station \d+.*runs into .*bone.*back where"):
         bpy.ops.sinew.build_muscle()
     assert control_points(a) == pytest.approx([tuple(p) for p in accepted])
@@ -411,7 +412,7 @@ def test_check_edit_sweeps_the_moved_control_point(classified):
     a = plane.sinew_muscle.contour_a
     ok, why = modeling.check_edit(muscle_entry(plane, ct), 0, 3, volume, labels, ids)
     assert ok and why == ""
-    a.data.splines[0].points[3].co = (0.0, 1.0, 0.0, 1.0)  # 1 mm off the axis: bone
+    a.data.splines[0].points[3].co = (0.0, -3.0, 0.0, 1.0)  # across the axis: the contour runs through the bone
     ok, why = modeling.check_edit(muscle_entry(plane, ct), 0, 3, volume, labels, ids)
     assert not ok and "bone" in why
 
